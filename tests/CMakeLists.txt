@@ -1,0 +1,26 @@
+# SPDX-License-Identifier: BSD-3-Clause
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+# One Catch2 main, compiled once and shared by every test executable.
+add_library(flowslam_test_main OBJECT main.cpp)
+target_link_libraries(flowslam_test_main PUBLIC Catch2::Catch2)
+target_compile_features(flowslam_test_main PUBLIC cxx_std_20)
+
+# flowslam_add_test(NAME SOURCES... [LIBS ...]): one executable per module, each TEST_CASE a CTest test.
+function(flowslam_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES} $<TARGET_OBJECTS:flowslam_test_main>)
+  target_link_libraries(${name} PRIVATE Catch2::Catch2 flowslam_warnings ${ARG_LIBS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR})
+  target_compile_definitions(${name} PRIVATE
+    FLOWSLAM_DEFAULT_DATA_DIR="${FLOWSLAM_DEFAULT_DATA_DIR}"
+    FLOWSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  catch_discover_tests(${name} PROPERTIES ENVIRONMENT "FLOWSLAM_BINARY_DIR=${PROJECT_BINARY_DIR}")
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(io)
+add_subdirectory(eval)
+add_subdirectory(consumer)
