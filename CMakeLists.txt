@@ -10,7 +10,8 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 option(FLOWSLAM_BUILD_TESTS "Build the Catch2 test suite" ${PROJECT_IS_TOP_LEVEL})
-option(FLOWSLAM_BUILD_EXAMPLES "Build the example programs and command-line tools" ${PROJECT_IS_TOP_LEVEL})
+option(FLOWSLAM_BUILD_EXAMPLES "Build the example programs" ${PROJECT_IS_TOP_LEVEL})
+option(FLOWSLAM_BUILD_TOOLS "Build the command-line programs (flowslam_eval, flowslam_render, ...)" ${PROJECT_IS_TOP_LEVEL})
 option(FLOWSLAM_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
 option(FLOWSLAM_WERROR "Treat warnings as errors in flowslam's own targets" OFF)
 option(FLOWSLAM_NATIVE_ARCH "Compile the benchmarks (only) with -march=native" OFF)
@@ -73,6 +74,9 @@ install(FILES ${PROJECT_BINARY_DIR}/flowslamConfig.cmake ${PROJECT_BINARY_DIR}/f
 # Real data for tests and benchmarks: $FLOWSLAM_DATA at run time, else ../shared/data beside the source.
 get_filename_component(FLOWSLAM_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
 
+if(FLOWSLAM_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
 if(FLOWSLAM_BUILD_EXAMPLES)
   add_subdirectory(examples)
 endif()

@@ -177,6 +177,24 @@ TEST_CASE("an evaluation range restricts the ground truth and reports coverage",
   REQUIRE_THROWS_AS(evaluate_trajectory(gt, est, cfg), Error);
 }
 
+TEST_CASE("coverage counts GT poses near an estimate, whatever the two rates", "[eval][range]") {
+  std::vector<TimestampNs> gt;
+  for (int j = 0; j < 12000; ++j) gt.push_back(j * 5'000'000LL);  // 200 Hz for 60 s
+  std::vector<TimestampNs> est;
+  for (int i = 0; i < 1200; ++i) {
+    const TimestampNs t = i * 50'000'000LL + (i % 3) * 1'000'000LL;  // 20 Hz with jitter
+    if (t < 30'000'000'000LL || t >= 36'000'000'000LL) est.push_back(t);  // a 6 s gap
+  }
+  CHECK(time_coverage(gt, est) == Approx(0.9).margin(0.002));
+  // One GT pose per frame: the plain share of frames.
+  std::vector<TimestampNs> frames(100), half(50);
+  for (int k = 0; k < 100; ++k) frames[k] = k * 100'000'000LL;
+  for (int k = 0; k < 50; ++k) half[k] = frames[2 * k];
+  CHECK(time_coverage(frames, frames) == 1.0);
+  CHECK(time_coverage(frames, std::vector<TimestampNs>(frames.begin(), frames.begin() + 76)) == Approx(0.76));
+  CHECK(time_coverage(frames, half) == Approx(0.5));
+}
+
 TEST_CASE("degenerate and empty inputs are clear errors", "[eval]") {
   Trajectory gt;
   for (int i = 0; i < 10; ++i) {

@@ -32,7 +32,9 @@ struct TwoCameras {
 TwoCameras random_cameras(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const Vec3d target(u(rng), u(rng), 5.0 + u(rng));
-  return {look_at(Vec3d(u(rng), u(rng), u(rng)) * 0.5, target), look_at(Vec3d(1.0 + u(rng), u(rng), u(rng)), target)};
+  // Baselines of 0.9–2.1 m.
+  return {look_at(Vec3d(u(rng), u(rng), u(rng)) * 0.3, target),
+          look_at(Vec3d(1.5 + 0.3 * u(rng), 0.3 * u(rng), 0.3 * u(rng)), target)};
 }
 
 }  // namespace
@@ -85,9 +87,9 @@ TEST_CASE("triangulation under pixel noise stays close to the truth", "[geometry
     sum_mid += (*mid - p_world).norm();
     CHECK((*dlt - *mid).norm() < 0.2);
   }
-  // ~1 m baseline at 5 m: 1 px noise gives errors of a few centimetres.
-  CHECK(sum_dlt / kTrials < 0.08);
-  CHECK(sum_mid / kTrials < 0.08);
+  // ~1.5 m baseline at 5 m: 1 px noise gives depth errors of D² σ / (f b) ≈ 3 cm.
+  CHECK(sum_dlt / kTrials < 0.05);
+  CHECK(sum_mid / kTrials < 0.05);
 }
 
 TEST_CASE("triangulation rejects points behind a camera and parallel rays", "[geometry][triangulation]") {

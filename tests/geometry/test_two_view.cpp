@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests of the two-view estimators, decompositions, scores and ORB-SLAM3-style pose selection.
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -44,8 +45,10 @@ Scene make_scene(bool planar, int n, double noise_px, std::uint32_t seed, double
   const SO3d R21 = SO3d::exp(Vec3d(0.05, -0.1, 0.03));
   const Vec3d c2_cam1 = Vec3d(1.0, 0.15, 0.08).normalized() * baseline;
   s.T21 = SE3d(R21, Vec3d(-(R21 * c2_cam1)));
-  s.n_cam1 = Vec3d(0.1, -0.3, 1.0).normalized();
-  s.plane_d = 5.0;
+  // An oblique plane (45°, like a floor seen ahead): a near-frontal one leaves Faugeras' second solution
+  // with > 75 % of the points in front, which ORB-SLAM3's ReconstructH rightly rejects as ambiguous.
+  s.n_cam1 = Vec3d(0.0, -1.0, 1.0).normalized();
+  s.plane_d = 4.0;
   const Mat3d Kinv = s.K.inverse();
   while (static_cast<int>(s.p_cam1.size()) < n) {
     const Vec3d ray = Kinv * Vec3d(u(rng), v(rng), 1.0);

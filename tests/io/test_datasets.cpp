@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -19,6 +20,8 @@ using flowslam::testing::write_text;
 using Catch::Matchers::Contains;
 
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
 
 std::string frame_name(const char* fmt, std::size_t i) {
   char buf[64];
@@ -81,7 +84,7 @@ TEST_CASE("TartanAir: frames, default camera, times at 10 Hz", "[io][dataset][ta
 TEST_CASE("TartanAir: NED poses become optical-frame poses, T = P T_ned Pᵀ", "[io][dataset][tartanair]") {
   TempDir dir;
   const auto root = dir / "seq";
-  const Eigen::Quaterniond yaw90 = yaw_z(M_PI / 2);  // NED yaw: about z (down), nose turns right (east)
+  const Eigen::Quaterniond yaw90 = yaw_z(kPi / 2);  // NED yaw: about z (down), nose turns right (east)
   // Frames 0-1: body at rest orientation, moving 1 m along NED x (forward/north).
   // Frames 2-3: body yawed 90°, moving 1 m along its own forward axis (= NED y, east).
   // Frame 4: an arbitrary pose, to check against DROID-SLAM's column permutation [1,2,0,4,5,3,6].
@@ -106,7 +109,7 @@ TEST_CASE("TartanAir: NED poses become optical-frame poses, T = P T_ned Pᵀ", "
   CHECK((T(2).rotation_matrix() * Vec3d::UnitY() - Vec3d::UnitY()).norm() < 1e-12);
   // NED yaw about z_down = rotation about the optical world's y axis.
   const Eigen::AngleAxisd aa(T(2).rotation_matrix());
-  CHECK(aa.angle() == Approx(M_PI / 2));
+  CHECK(aa.angle() == Approx(kPi / 2));
   CHECK((aa.axis() - Vec3d::UnitY()).norm() < 1e-12);
 
   // DROID-SLAM's permutation of (tx ty tz qx qy qz qw) by [1,2,0,4,5,3,6].

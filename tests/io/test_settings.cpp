@@ -211,6 +211,23 @@ TEST_CASE("read_settings: wrong types and values name the file and the key", "[i
     const auto e = err(head + "Camera.fx: abc\nCamera.fy: 320\nCamera.cx: 320\nCamera.cy: 240\n");
     CHECK_THAT(e, Contains("bad.yaml") && Contains("'Camera.fx'") && Contains("expected a number") && Contains("abc"));
   }
+  SECTION("the error gives the line of the key") {
+    CHECK_THAT(err(head + "# comment\nCamera.fx: 320\nCamera.fy: [1]\nCamera.cx: 320\nCamera.cy: 240\n"),
+               Contains("bad.yaml', line 4: key 'Camera.fy'") && Contains("sequence"));
+  }
+  SECTION("a key given twice") {
+    CHECK_THAT(err(head + cam + "Camera.fx: 321\n"), Contains("'Camera.fx'") && Contains("more than once"));
+  }
+  SECTION("an integer beyond 32 bits (cv::FileStorage would wrap it)") {
+    CHECK_THAT(err(head + cam + "ORBextractor.nFeatures: 99999999999\n"),
+               Contains("'ORBextractor.nFeatures'") && Contains("out of range"));
+    CHECK_THAT(err(head + "Camera.fx: 99999999999\nCamera.fy: 320\nCamera.cx: 320\nCamera.cy: 240\n"),
+               Contains("'Camera.fx'") && Contains("out of range"));
+  }
+  SECTION("a number with trailing garbage (OpenCV refuses the file)") {
+    CHECK_THAT(err(head + "Camera.fx: 320.0abc\nCamera.fy: 320\nCamera.cx: 320\nCamera.cy: 240\n"),
+               Contains("bad.yaml") && Contains("not valid YAML"));
+  }
   SECTION("a quoted number for cy") {
     CHECK_THAT(err(head + "Camera.fx: 320\nCamera.fy: 320\nCamera.cx: 320\nCamera.cy: \"240\"\n"),
                Contains("'Camera.cy'") && Contains("string"));

@@ -41,6 +41,10 @@ std::vector<Vec6d> se3_samples(bool include_near_pi_tight) {
                             tangent(rho, axis * 1.25e-4),
                             tangent(rho, axis * 1.8e-2),
                             tangent(rho, axis * 1.9e-2),
+                            tangent(rho, axis * 0.1414),
+                            tangent(rho, axis * 0.1415),
+                            tangent(rho, axis * 0.7071),
+                            tangent(rho, axis * 0.7072),
                             tangent(-rho, axis * 0.8),
                             tangent(rho, axis * (kPi - 1e-3))};
   if (include_near_pi_tight) out.push_back(tangent(rho, axis * (kPi - 1e-6)));

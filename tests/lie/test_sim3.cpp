@@ -48,6 +48,8 @@ std::vector<Vec7d> sim3_samples(bool include_near_pi_tight) {
                             tangent(rho, axis * 0.6, 0.8),
                             tangent(rho, axis * 0.8, 0.6),
                             tangent(rho, axis * 1.9e-2, 0.0),
+                            tangent(rho, axis * 0.1414, 0.1),
+                            tangent(rho, axis * 0.1415, -0.1),
                             tangent(rho, axis * 2.0, 0.0),
                             tangent(rho, axis * 2.0, 1e-8),
                             tangent(-rho, axis * 1.5, -2.0),

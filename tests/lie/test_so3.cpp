@@ -34,6 +34,10 @@ std::vector<Eigen::Vector3d> so3_samples(bool include_near_pi_tight) {
                                       axis_angle(axis, 1.25e-4),
                                       axis_angle(axis, 1.8e-2),
                                       axis_angle(axis, 1.9e-2),
+                                      axis_angle(axis, 0.1414),
+                                      axis_angle(axis, 0.1415),
+                                      axis_angle(axis, 0.7071),
+                                      axis_angle(axis, 0.7072),
                                       axis_angle(Eigen::Vector3d::UnitX(), 0.7),
                                       axis_angle(axis, kPi - 1e-3)};
   if (include_near_pi_tight) out.push_back(axis_angle(axis, kPi - 1e-6));
@@ -160,17 +164,20 @@ TEST_CASE("SO3 Jet derivatives of exp at zero and log at identity are finite and
   CHECK(lie_test::all_derivatives_finite(act(w0)));
 }
 
-TEST_CASE("SO3 closed forms and Taylor branches agree at the switch", "[lie][so3]") {
-  const double theta_switch = std::sqrt(std::sqrt(std::numeric_limits<double>::epsilon()));
+TEST_CASE("SO3 closed forms and Taylor branches agree at the switches", "[lie][so3]") {
   const Eigen::Vector3d axis = Eigen::Vector3d(0.2, 0.9, -0.4).normalized();
-  const Eigen::Vector3d below = axis * theta_switch * (1 - 1e-9);
-  const Eigen::Vector3d above = axis * theta_switch * (1 + 1e-9);
-  // the two sides differ only by the 2e-9 relative change of θ (≈1e-13); a wrong series term would show at 1e-10
-  CHECK((SO3d::right_jacobian(below) - SO3d::right_jacobian(above)).cwiseAbs().maxCoeff() < 1e-12);
-  CHECK((SO3d::right_jacobian_inverse(below) - SO3d::right_jacobian_inverse(above)).cwiseAbs().maxCoeff() < 1e-12);
-  CHECK((SO3d::exp(below).matrix() - SO3d::exp(above).matrix()).cwiseAbs().maxCoeff() < 1e-12);
-  CHECK((SO3d::exp(below).log() - below).cwiseAbs().maxCoeff() < 1e-19);
-  CHECK((SO3d::exp(above).log() - above).cwiseAbs().maxCoeff() < 1e-19);
+  // exp/log switch at θ² = √ε, Jacobian-coefficient switch at θ² = 0.02
+  for (const double theta_switch : {std::sqrt(std::sqrt(std::numeric_limits<double>::epsilon())), std::sqrt(0.02)}) {
+    INFO("theta_switch = " << theta_switch);
+    const Eigen::Vector3d below = axis * theta_switch * (1 - 1e-14);
+    const Eigen::Vector3d above = axis * theta_switch * (1 + 1e-14);
+    // the two sides differ only by the 2e-14 relative change of θ (a wrong branch would show far above)
+    CHECK((SO3d::right_jacobian(below) - SO3d::right_jacobian(above)).cwiseAbs().maxCoeff() < 1e-14);
+    CHECK((SO3d::right_jacobian_inverse(below) - SO3d::right_jacobian_inverse(above)).cwiseAbs().maxCoeff() < 1e-14);
+    CHECK((SO3d::exp(below).matrix() - SO3d::exp(above).matrix()).cwiseAbs().maxCoeff() < 1e-14);
+    CHECK((SO3d::exp(below).log() - below).cwiseAbs().maxCoeff() < 3e-16 * theta_switch);
+    CHECK((SO3d::exp(above).log() - above).cwiseAbs().maxCoeff() < 3e-16 * theta_switch);
+  }
   // Jr⁻¹ stays finite and correct at θ = π, where (1 + cos θ)/(2θ sin θ) would be 0/0
   const Eigen::Vector3d w_pi = axis * kPi;
   const Eigen::Matrix3d jr_inv = SO3d::right_jacobian_inverse(w_pi);

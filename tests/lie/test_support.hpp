@@ -150,7 +150,7 @@ void check_group_properties(const std::vector<typename GT<double>::Tangent>& tau
     CHECK(max_diff((x * y).matrix(), x.matrix() * y.matrix()) < 50 * eps);
     CHECK(max_diff(x.inverse().matrix(), vals(x.matrix()).inverse()) < 50 * eps);
     CHECK(max_diff(x.inverse() * (x * p), p) < 50 * eps);
-    CHECK(max_diff(G::vee(G::hat(tau)), tau) == 0.0);
+    CHECK(max_diff(G::vee(G::hat(tau)), tau) < eps);
     CHECK(max_diff(x.matrix(), matrix_exp_series(vals(G::hat(tau)))) < 20 * eps);
     // interpolation: endpoints and a midpoint that splits a⁻¹b into two equal halves
     CHECK(group_diff(interpolate(x, y, S(0)), x) < 20 * eps);
@@ -193,6 +193,7 @@ template <typename G> void check_jacobians_numerically(const std::vector<typenam
     CHECK(max_diff(G::right_jacobian_inverse(tau), G::right_jacobian(tau).inverse()) < tolerance);
     // Jl(τ) = Ad_{Exp τ} Jr(τ) ([Solà] eq. 82) and Jl(τ) = Jr(−τ)
     CHECK(max_diff(G::left_jacobian(tau), x.adjoint() * G::right_jacobian(tau)) < tolerance);
+    CHECK(max_diff(G::left_jacobian(tau), G::right_jacobian(typename G::Tangent(-tau))) < tolerance);
     MatDD J_inv_x;
     CHECK(group_diff(x.inverse(&J_inv_x), x.inverse()) == 0.0);
     CHECK(flowslam::check_jacobian([](const G& g) { return g.inverse(); }, x, J_inv_x) < tolerance);

@@ -87,7 +87,7 @@ struct EvaluationReport {
   std::size_t n_gt = 0;         ///< GT poses inside the range
   std::size_t n_est = 0;        ///< estimated poses
   std::size_t n_matched = 0;    ///< associated pairs
-  double coverage = 0.0;        ///< fraction of the GT poses in range that have an estimate
+  double coverage = 0.0;        ///< fraction of the GT poses in range that have an estimate (see time_coverage)
   double scale = 1.0;           ///< the alignment scale s
   Sim3d T_gt_est;               ///< the alignment
   ErrorStatistics ate_t;        ///< [GT units]
@@ -147,6 +147,34 @@ struct EvaluationReport {
   return {};
 }
 
+namespace detail {
+inline TimestampNs median_step(const std::vector<TimestampNs>& t) {
+  if (t.size() < 2) return 0;
+  std::vector<TimestampNs> d(t.size() - 1);
+  for (std::size_t k = 1; k < t.size(); ++k) d[k - 1] = t[k] - t[k - 1];
+  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+  return d[d.size() / 2];
+}
+}  // namespace detail
+
+/// The fraction of GT poses that have an estimate. One GT pose per frame (TartanAir, KITTI, flowslam's generator):
+/// the share of GT frames with an associated estimate. With a denser GT (EuRoC's 200 Hz against 20 Hz images) a GT
+/// pose counts as covered when an associated estimate lies within half a frame interval of it (h = ½ max(median
+/// estimate step, median GT step), strict), so a run that tracked every frame scores 1 and a 4 s gap in 60 s 0.93.
+[[nodiscard]] inline double time_coverage(const std::vector<TimestampNs>& gt_stamps,
+                                          std::vector<TimestampNs> matched_est_stamps) {
+  if (gt_stamps.empty()) return 0.0;
+  std::sort(matched_est_stamps.begin(), matched_est_stamps.end());
+  const TimestampNs h = std::max(detail::median_step(matched_est_stamps), detail::median_step(gt_stamps)) / 2;
+  std::size_t covered = 0;
+  std::size_t i = 0;
+  for (const TimestampNs t : gt_stamps) {
+    while (i < matched_est_stamps.size() && matched_est_stamps[i] <= t - h) ++i;
+    if (i < matched_est_stamps.size() && matched_est_stamps[i] < t + h) ++covered;
+  }
+  return static_cast<double>(covered) / static_cast<double>(gt_stamps.size());
+}
+
 /// Evaluates an estimate against a ground truth; throws flowslam::Error when nothing can be associated or aligned.
 [[nodiscard]] inline EvaluationReport evaluate_trajectory(const Trajectory& gt_full, const Trajectory& est_full,
                                                           const EvaluationConfig& config) {
@@ -173,7 +201,13 @@ struct EvaluationReport {
   const Association assoc = associate(est, gt, config);
   rep.n_matched = assoc.size();
   if (assoc.size() == 0) throw Error("no estimated pose could be associated with the ground truth");
-  rep.coverage = static_cast<double>(assoc.size()) / static_cast<double>(gt.size());
+  if (by_row) {
+    rep.coverage = static_cast<double>(assoc.size()) / static_cast<double>(gt.size());
+  } else {
+    std::vector<TimestampNs> matched;
+    for (const std::size_t i : assoc.est_index) matched.push_back(est.stamps_ns[i]);
+    rep.coverage = time_coverage(gt.stamps_ns, std::move(matched));
+  }
 
   for (std::size_t k = 0; k < assoc.size(); ++k) {
     rep.pairs.est.push_back(est.poses[assoc.est_index[k]]);

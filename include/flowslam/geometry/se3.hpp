@@ -19,7 +19,8 @@ namespace detail {
 
 /// Q(ρ, φ) of the SE(3) left Jacobian ([Barfoot] eq. 7.86, [Solà] eq. 180):
 /// Q = ½P + c₁(ΦP + PΦ + ΦPΦ) + c₂(Φ²P + PΦ² − 3ΦPΦ) + c₃(ΦPΦ² + Φ²PΦ), P = [ρ]×, Φ = [φ]×, with
-/// c₁ = (θ − sin θ)/θ³, c₂ = (θ²/2 + cos θ − 1)/θ⁴, c₃ = (2θ − 3 sin θ + θ cos θ)/(2θ⁵) (Taylor near 0).
+/// c₁ = (θ − sin θ)/θ³, c₂ = (θ²/2 + cos θ − 1)/θ⁴ = Σ (−1)ᵏθ²ᵏ/(2k+4)!,
+/// c₃ = (2θ − 3 sin θ + θ cos θ)/(2θ⁵) = Σ (−1)ᵏ(k+1)θ²ᵏ/(2k+5)! (series below series_angle_sq()).
 template <typename S> inline Mat3<S> se3_q_matrix(const Vec3<S>& rho, const Vec3<S>& phi) {
   using std::cos;
   using std::sin;
@@ -27,15 +28,15 @@ template <typename S> inline Mat3<S> se3_q_matrix(const Vec3<S>& rho, const Vec3
   const S theta_sq = phi.squaredNorm();
   S c2;
   S c3;
-  if (theta_sq < S(small_angle_sq<S>())) {
-    c2 = S(1) / S(24) - theta_sq / S(720) + theta_sq * theta_sq / S(40320);
-    c3 = S(1) / S(120) - theta_sq / S(2520) + theta_sq * theta_sq / S(120960);
+  if (theta_sq < S(series_angle_sq<S>())) {
+    c2 = poly_theta_sq(theta_sq, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800, 1.0 / 479001600);
+    c3 = poly_theta_sq(theta_sq, 1.0 / 120, -1.0 / 2520, 1.0 / 120960, -1.0 / 9979200, 1.0 / 1245404160);
   } else {
     const S theta = sqrt(theta_sq);
-    const S s = sin(theta);
-    const S c = cos(theta);
-    c2 = (S(0.5) * theta_sq + c - S(1)) / (theta_sq * theta_sq);
-    c3 = (S(2) * theta - S(3) * s + theta * c) / (S(2) * theta_sq * theta_sq * theta);
+    const S half_sin = sin(S(0.5) * theta);
+    const S one_minus_cos = S(2) * half_sin * half_sin;
+    c2 = (S(0.5) * theta_sq - one_minus_cos) / (theta_sq * theta_sq);
+    c3 = (S(3) * (theta - sin(theta)) - theta * one_minus_cos) / (S(2) * theta_sq * theta_sq * theta);
   }
   const S c1 = so3_coeff_tmsin(theta_sq);
   const Mat3<S> p = SO3<S>::hat(rho);

@@ -328,6 +328,10 @@ template <typename S> class Sim3 {
     return j;
   }
 
+  /// Jl(τ) = Jr(−τ) ([Solà] eq. 145 in general form).
+  static Jacobian left_jacobian(const Tangent& tau) { return right_jacobian(-tau); }
+  static Jacobian left_jacobian_inverse(const Tangent& tau) { return right_jacobian_inverse(-tau); }
+
   template <typename T> [[nodiscard]] Sim3<T> cast() const {
     return Sim3<T>(T(s_), so3_.template cast<T>(), t_.template cast<T>());
   }

@@ -20,35 +20,50 @@ FLOWSLAM_BEGIN_NAMESPACE
 
 namespace detail {
 
-// Scalar coefficients of the SO(3) Jacobians as functions of θ² (closed form, or Taylor series below
-// small_angle_sq(): derivatives of these w.r.t. θ² stay finite at θ = 0, which Jets need).
+// Scalar coefficients of the SO(3) and SE(3) Jacobians as functions of θ². Below series_angle_sq() they are
+// evaluated by their Taylor series through θ⁸ (exact to ε there), above it by closed forms written to avoid
+// cancellation (1 − cos θ = 2 sin²(θ/2)). The series keep Jet derivatives finite and exact at θ = 0, and the
+// closed forms are only used where their rounding error, relative to the terms they multiply, stays at ε.
 
-/// (1 − cos θ)/θ² = 1/2 − θ²/24 + θ⁴/720 − …
-template <typename S> inline S so3_coeff_1mcos(const S& theta_sq) {
-  using std::cos;
-  using std::sqrt;
-  if (theta_sq < S(small_angle_sq<S>())) return S(0.5) - theta_sq / S(24) + theta_sq * theta_sq / S(720);
-  const S theta = sqrt(theta_sq);
-  return (S(1) - cos(theta)) / theta_sq;
+/// θ² below which the five-term series are used: the first omitted term, ≈ θ¹⁰/13!, is below ε there.
+template <typename S> inline real_scalar_t<S> series_angle_sq() {
+  return std::is_same_v<real_scalar_t<S>, float> ? real_scalar_t<S>(0.5) : real_scalar_t<S>(0.02);
 }
 
-/// (θ − sin θ)/θ³ = 1/6 − θ²/120 + θ⁴/5040 − …
+/// c₀ + c₁x + c₂x² + c₃x³ + c₄x⁴ (Horner), x = θ².
+template <typename S>
+inline S poly_theta_sq(const S& x, double c0, double c1, double c2, double c3, double c4) {
+  return S(c0) + x * (S(c1) + x * (S(c2) + x * (S(c3) + x * S(c4))));
+}
+
+/// (1 − cos θ)/θ² = Σ (−1)ᵏ θ²ᵏ/(2k+2)!.
+template <typename S> inline S so3_coeff_1mcos(const S& theta_sq) {
+  using std::sin;
+  using std::sqrt;
+  if (theta_sq < S(series_angle_sq<S>()))
+    return poly_theta_sq(theta_sq, 1.0 / 2, -1.0 / 24, 1.0 / 720, -1.0 / 40320, 1.0 / 3628800);
+  const S half_sin = sin(S(0.5) * sqrt(theta_sq));
+  return S(2) * half_sin * half_sin / theta_sq;
+}
+
+/// (θ − sin θ)/θ³ = Σ (−1)ᵏ θ²ᵏ/(2k+3)!.
 template <typename S> inline S so3_coeff_tmsin(const S& theta_sq) {
   using std::sin;
   using std::sqrt;
-  if (theta_sq < S(small_angle_sq<S>())) return S(1) / S(6) - theta_sq / S(120) + theta_sq * theta_sq / S(5040);
+  if (theta_sq < S(series_angle_sq<S>()))
+    return poly_theta_sq(theta_sq, 1.0 / 6, -1.0 / 120, 1.0 / 5040, -1.0 / 362880, 1.0 / 39916800);
   const S theta = sqrt(theta_sq);
   return (theta - sin(theta)) / (theta_sq * theta);
 }
 
-/// 1/θ² − cot(θ/2)/(2θ) = 1/12 + θ²/720 + θ⁴/30240 + … (the [ω]×² coefficient of Jr⁻¹; the cot form stays
-/// finite at θ = π, where the (1 + cos θ)/(2θ sin θ) form of [Solà] eq. 144 is 0/0).
+/// 1/θ² − cot(θ/2)/(2θ) = 1/12 + θ²/720 + θ⁴/30240 + θ⁶/1209600 + θ⁸/47900160 + …, the [ω]×² coefficient of
+/// Jr⁻¹. The cot form stays finite at θ = π, where (1 + cos θ)/(2θ sin θ) of [Solà] eq. 144 is 0/0.
 template <typename S> inline S so3_coeff_inv(const S& theta_sq) {
   using std::cos;
   using std::sin;
   using std::sqrt;
-  if (theta_sq < S(small_angle_sq<S>()))
-    return S(1) / S(12) + theta_sq / S(720) + theta_sq * theta_sq / S(30240);
+  if (theta_sq < S(series_angle_sq<S>()))
+    return poly_theta_sq(theta_sq, 1.0 / 12, 1.0 / 720, 1.0 / 30240, 1.0 / 1209600, 1.0 / 47900160);
   const S theta = sqrt(theta_sq);
   const S half = S(0.5) * theta;
   return S(1) / theta_sq - cos(half) / (S(2) * theta * sin(half));

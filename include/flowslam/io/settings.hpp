@@ -8,12 +8,14 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -22,6 +24,7 @@
 #include "flowslam/core/error.hpp"
 #include "flowslam/core/types.hpp"
 #include "flowslam/geometry/se3.hpp"
+#include "flowslam/io/detail/parse.hpp"
 #include "flowslam/version.hpp"
 
 FLOWSLAM_BEGIN_NAMESPACE
@@ -93,40 +96,81 @@ inline std::string yaml_type_name(const cv::FileNode& n) {
   return "nothing";
 }
 
-/// Reads OpenCV YAML text into a FileStorage, turning OpenCV's exceptions into flowslam::Error. A file that
-/// lacks the `%YAML` directive (e.g. EuRoC's sensor.yaml) is read with "%YAML:1.0" put in front, which
-/// cv::FileStorage requires.
-inline cv::FileStorage open_yaml(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open settings file '" + path.string() + "'");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
-    throw Error("settings file '" + path.string() + "' is empty");
+/// One top-level `key: value` line of a YAML file as written (for line numbers and range checks that
+/// cv::FileStorage cannot give: it wraps integers beyond 32 bits silently).
+struct YamlRawEntry {
+  long line = 0;
+  std::string value;  ///< the value text, trimmed, without a trailing comment
+};
+
+/// The top-level `key: value` lines of `text` (keys starting at column 0).
+inline std::vector<std::pair<std::string, YamlRawEntry>> scan_top_level_keys(const std::string& text) {
+  std::vector<std::pair<std::string, YamlRawEntry>> out;
+  std::istringstream in(text);
+  std::string raw;
+  long number = 0;
+  while (std::getline(in, raw)) {
+    ++number;
+    if (raw.empty() || raw[0] == ' ' || raw[0] == '\t' || raw[0] == '#' || raw[0] == '%' || raw[0] == '-') continue;
+    const auto colon = raw.find(':');
+    if (colon == std::string::npos) continue;
+    std::string value = raw.substr(colon + 1);
+    // A comment starts at " #" outside quotes; the numeric values checked against this never contain quotes.
+    if (const auto hash = value.find(" #"); hash != std::string::npos && value.find('"') == std::string::npos) {
+      value.resize(hash);
+    }
+    const auto trimmed = [](std::string_view v) {
+      const auto b = v.find_first_not_of(" \t\r");
+      if (b == std::string_view::npos) return std::string();
+      const auto e = v.find_last_not_of(" \t\r");
+      return std::string(v.substr(b, e - b + 1));
+    };
+    out.emplace_back(trimmed(raw.substr(0, colon)), YamlRawEntry{number, trimmed(value)});
   }
-  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
-  cv::FileStorage fs;
-  try {
-    fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-  } catch (const cv::Exception& e) {
-    throw Error("settings file '" + path.string() + "' is not valid YAML: " + e.err);
-  }
-  if (!fs.isOpened() || !fs.root().isMap()) {
-    throw Error("settings file '" + path.string() + "' is not a YAML map of keys");
-  }
-  return fs;
+  return out;
 }
 
-/// Typed, validating access to the top-level keys of one YAML file; remembers which keys were used.
+/// Typed, validating access to the top-level keys of one OpenCV-YAML file; remembers which keys were used.
+///
+/// The file is read with cv::FileStorage (as ORB-SLAM3 reads it); OpenCV's exceptions become flowslam::Error. A
+/// file that lacks the `%YAML` directive (e.g. EuRoC's sensor.yaml) is read with "%YAML:1.0\n" put in front,
+/// which cv::FileStorage requires (OpenCV's own parse-error line numbers then count that line too). A key given
+/// twice at the top level is an error (cv::FileStorage would keep both and answer with the first).
 class YamlKeys {
  public:
-  YamlKeys(cv::FileStorage& fs, std::filesystem::path path) : fs_(fs), path_(std::move(path)) {}
+  explicit YamlKeys(std::filesystem::path path) : path_(std::move(path)) {
+    std::ifstream in(path_, std::ios::binary);
+    if (!in) throw Error("cannot open settings file '" + path_.string() + "'");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
+      throw Error("settings file '" + path_.string() + "' is empty");
+    }
+    for (auto& [key, entry] : scan_top_level_keys(text)) raw_.emplace(key, std::move(entry));
+    if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
+    try {
+      fs_.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    } catch (const cv::Exception& e) {
+      throw Error("settings file '" + path_.string() + "' is not valid YAML: " + e.err);
+    }
+    if (!fs_.isOpened() || !fs_.root().isMap()) {
+      throw Error("settings file '" + path_.string() + "' is not a YAML map of keys");
+    }
+    std::set<std::string> seen;
+    const cv::FileNode root = fs_.root();
+    for (auto it = root.begin(); it != root.end(); ++it) {
+      const std::string name = (*it).name();
+      if (!seen.insert(name).second) fail(name, "given more than once");
+    }
+  }
 
   [[nodiscard]] bool has(const std::string& key) const { return !fs_[key].empty() && !fs_[key].isNone(); }
 
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
 
   [[noreturn]] void fail(const std::string& key, const std::string& message) const {
-    throw Error("settings file '" + path_.string() + "': key '" + key + "': " + message);
+    const auto it = raw_.find(key);
+    const std::string where = it != raw_.end() ? ", line " + std::to_string(it->second.line) : std::string();
+    throw Error("settings file '" + path_.string() + "'" + where + ": key '" + key + "': " + message);
   }
 
   /// A required number (YAML int or real), finite, optionally > 0.
@@ -142,6 +186,13 @@ class YamlKeys {
     if (!n.isInt() && !n.isReal()) fail(key, "expected a number, found " + yaml_type_name(n));
     const double v = n.isInt() ? static_cast<double>(static_cast<int>(n)) : n.real();
     if (!std::isfinite(v)) fail(key, "expected a finite number");
+    if (n.isInt()) {  // cv::FileStorage keeps 32 bits: make sure the text said the same number.
+      if (const auto it = raw_.find(key); it != raw_.end()) {
+        if (const auto exact = parse_int64(it->second.value); exact && static_cast<double>(*exact) != v) {
+          fail(key, "integer " + it->second.value + " out of range");
+        }
+      }
+    }
     if (positive && !(v > 0.0)) fail(key, "expected a number > 0, found " + format(v));
     return v;
   }
@@ -158,6 +209,12 @@ class YamlKeys {
     const cv::FileNode n = fs_[key];
     if (!n.isInt()) fail(key, "expected an integer, found " + yaml_type_name(n));
     const int v = static_cast<int>(n);
+    // cv::FileStorage keeps 32 bits: make sure the text said the same number.
+    if (const auto it = raw_.find(key); it != raw_.end()) {
+      if (const auto exact = parse_int64(it->second.value); exact && *exact != v) {
+        fail(key, "integer " + it->second.value + " out of range");
+      }
+    }
     if (v < lo || v > hi) {
       fail(key, "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], found " +
                     std::to_string(v));
@@ -266,8 +323,9 @@ class YamlKeys {
   }
 
  private:
-  cv::FileStorage& fs_;
   std::filesystem::path path_;
+  cv::FileStorage fs_;
+  std::map<std::string, YamlRawEntry> raw_;
   std::set<std::string> used_;
 };
 
@@ -304,8 +362,7 @@ inline std::string format_yaml_real(double v) {
 /// A known key with a wrong type or out-of-range value, or a missing required key, is a flowslam::Error
 /// naming the file and the key; unknown keys (and ORB-SLAM3 keys flowslam does not use) land in `warnings`.
 [[nodiscard]] inline Settings read_settings(const std::filesystem::path& path, double default_fps = kDefaultFps) {
-  cv::FileStorage fs = detail::open_yaml(path);
-  detail::YamlKeys keys(fs, path);
+  detail::YamlKeys keys(path);
   Settings s;
   s.source = path;
   CameraCalibration& cam = s.camera;

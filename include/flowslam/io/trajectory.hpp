@@ -98,7 +98,7 @@ inline void check_increasing(const std::vector<TimestampNs>& stamps, const std::
       if (allow_duplicates) continue;
       throw ParseError(file, lines[i].number,
                        "duplicate timestamp (same as line " + std::to_string(lines[i - 1].number) +
-                           "; allow duplicates explicitly to evaluate such a file as evo and rpg do)");
+                           "; to evaluate such a file as evo and rpg do, allow them: TrajectoryReadOptions::allow_duplicate_stamps, flowslam_eval --allow-duplicate-stamps)");
     }
     if (stamps[i] < stamps[i - 1]) {
       throw ParseError(file, lines[i].number,

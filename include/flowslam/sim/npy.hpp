@@ -17,21 +17,18 @@
 FLOWSLAM_BEGIN_NAMESPACE
 namespace sim {
 
-/// Writes a continuous cv::Mat (CV_32F with 1 or 2 channels, or CV_8U with 1 channel) as a C-order
-/// .npy file of shape (rows, cols) or (rows, cols, channels). Format: NumPy NEP 1 (magic, version 1.0,
-/// little-endian uint16 header length, ASCII dict padded with spaces to a multiple of 64 bytes, '\n').
-/// This machine is little-endian, so the raw buffer is written as is.
-inline void write_npy(const std::filesystem::path& path, const cv::Mat& m) {
-  const int depth = m.depth();
-  const int ch = m.channels();
-  if (!((depth == CV_32F && (ch == 1 || ch == 2)) || (depth == CV_8U && ch == 1)))
-    throw Error("write_npy: " + path.string() + ": only CV_32F (1/2 channels) and CV_8U supported");
-  cv::Mat c = m.isContinuous() ? m : m.clone();
-  std::string dict = std::string("{'descr': '") + (depth == CV_32F ? "<f4" : "|u1") +
-                     "', 'fortran_order': False, 'shape': (" + std::to_string(c.rows) + ", " +
-                     std::to_string(c.cols) + (ch > 1 ? ", " + std::to_string(ch) : std::string()) + "), }";
+/// Writes raw C-order data of NumPy dtype `descr` ('<f4', '|u1') and any `shape` as a .npy file (NumPy
+/// NEP 1: magic, version 1.0, little-endian uint16 header length, ASCII dict padded with spaces to a
+/// multiple of 64 bytes and ended by '\n'). This machine is little-endian, so data is written as is.
+inline void write_npy_raw(const std::filesystem::path& path, const std::string& descr, const std::vector<std::size_t>& shape,
+                          const void* data, std::size_t bytes) {
+  std::string dims;
+  // NumPy's repr: "(480, 640)", "(480, 640, 2)", a 1-tuple as "(5,)".
+  for (std::size_t i = 0; i < shape.size(); ++i) dims += (i ? ", " : "") + std::to_string(shape[i]);
+  if (shape.size() == 1) dims += ",";
+  std::string dict = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': (" + dims + "), }";
   const std::size_t preamble = 10;
-  std::size_t total = preamble + dict.size() + 1;
+  const std::size_t total = preamble + dict.size() + 1;
   const std::size_t padded = (total + 63) / 64 * 64;
   dict.append(padded - total, ' ');
   dict.push_back('\n');
@@ -43,8 +40,23 @@ inline void write_npy(const std::filesystem::path& path, const cv::Mat& m) {
   const char len[2] = {static_cast<char>(hlen & 0xFF), static_cast<char>(hlen >> 8)};
   f.write(len, 2);
   f.write(dict.data(), static_cast<std::streamsize>(dict.size()));
-  f.write(reinterpret_cast<const char*>(c.data), static_cast<std::streamsize>(c.total() * c.elemSize()));
+  f.write(static_cast<const char*>(data), static_cast<std::streamsize>(bytes));
   if (!f) throw Error("write_npy: write failed for " + path.string());
+}
+
+/// Writes a continuous cv::Mat (CV_32F with 1 or 2 channels, or CV_8U with 1 channel) as a C-order
+/// .npy file of shape (rows, cols) or (rows, cols, channels). Format: NumPy NEP 1 (magic, version 1.0,
+/// little-endian uint16 header length, ASCII dict padded with spaces to a multiple of 64 bytes, '\n').
+/// This machine is little-endian, so the raw buffer is written as is.
+inline void write_npy(const std::filesystem::path& path, const cv::Mat& m) {
+  const int depth = m.depth();
+  const int ch = m.channels();
+  if (!((depth == CV_32F && (ch == 1 || ch == 2)) || (depth == CV_8U && ch == 1)))
+    throw Error("write_npy: " + path.string() + ": only CV_32F (1/2 channels) and CV_8U supported");
+  const cv::Mat c = m.isContinuous() ? m : m.clone();
+  std::vector<std::size_t> shape = {static_cast<std::size_t>(c.rows), static_cast<std::size_t>(c.cols)};
+  if (ch > 1) shape.push_back(static_cast<std::size_t>(ch));
+  write_npy_raw(path, depth == CV_32F ? "<f4" : "|u1", shape, c.data, c.total() * c.elemSize());
 }
 
 /// Reads a .npy written by write_npy (or NumPy) holding '<f4' or '|u1' data in C order, 2 or 3 dims.

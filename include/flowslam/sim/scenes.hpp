@@ -209,7 +209,7 @@ inline void add_dynamic_bodies(Scene& scene, Palette& pal, Rng& rng, const Path&
 inline Path corridor_ring(const SceneParams& p, Rng& rng, double& w, double& lx, double& ly) {
   w = rng.uniform(2.3, 3.0);
   const double aspect = rng.uniform(1.2, 2.0);
-  ly = std::max(2.0 * w + 3.0, p.path_length / 2.0 / (1.0 + aspect));
+  ly = std::max(2.0 * w + 1.5, p.path_length / 2.0 / (1.0 + aspect));
   lx = std::max(ly, p.path_length / 2.0 - ly);
   return Path::rounded_rectangle(Vec2d::Zero(), lx, ly, 0.45 * w);
 }

@@ -24,7 +24,7 @@ namespace detail {
 /// Sizes the scene so that the nominal run covers `coverage` of the loop (> 1: a revisit).
 inline void size_path(SequenceSpec& s, double coverage) {
   const double travel = s.motion.speed * s.nominal_frames / s.fps;
-  s.scene.path_length = std::max(30.0, travel / coverage);
+  s.scene.path_length = std::max(20.0, travel / coverage);
   s.scene.camera_height = s.motion.height;
   s.scene.dynamic_s0 = 2.0;
   s.scene.dynamic_s1 = std::max(6.0, travel * 0.9);
@@ -144,6 +144,7 @@ inline std::vector<SequenceSpec> make_tartan_like() {
   }
   {
     auto s = tartan_base("easy_07", SceneKind::corridors, false);
+    s.motion.speed = 1.4;  // the smallest corridor ring is ~30 m: 42 m of travel closes the loop
     s.conditions.illumination_change_frame = 150;
     add(s, 1.2, "corridor loop with an abrupt illumination change at frame 150 (ME007-like); revisits its start");
   }

@@ -29,8 +29,7 @@ struct AslCameraSensor {
 /// `resolution` [w h], `rate_hz`, `camera_model` ("pinhole"), `T_BS` (rows/cols/data). The file is not a
 /// `%YAML:1.0` file, so the directive is put in front before cv::FileStorage reads it. Errors name file and key.
 [[nodiscard]] inline AslCameraSensor read_asl_camera_sensor(const std::filesystem::path& path) {
-  cv::FileStorage fs = detail::open_yaml(path);
-  detail::YamlKeys keys(fs, path);
+  detail::YamlKeys keys(path);
   AslCameraSensor out;
   CameraCalibration& cam = out.camera;
   if (const auto model = keys.opt_string("camera_model"); model && *model != "pinhole") {

@@ -102,11 +102,19 @@ class AnyDataset {
 };
 
 static_assert(Dataset<AnyDataset>);
+namespace detail {
+template <DatasetFormat F, typename Reader>
+inline constexpr bool kVariantSlot =
+    std::is_same_v<std::variant_alternative_t<static_cast<std::size_t>(F), AnyDataset::Variant>, Reader>;
+}  // namespace detail
 static_assert(std::variant_size_v<AnyDataset::Variant> == 6 &&
-                  std::is_same_v<std::variant_alternative_t<static_cast<std::size_t>(DatasetFormat::uzh_fpv),
-                                                            AnyDataset::Variant>,
-                                 UzhFpvDataset>,
-              "AnyDataset::Variant must list the readers in DatasetFormat order");
+                  detail::kVariantSlot<DatasetFormat::tartanair, TartanAirDataset> &&
+                  detail::kVariantSlot<DatasetFormat::euroc, EurocDataset> &&
+                  detail::kVariantSlot<DatasetFormat::tum, TumDataset> &&
+                  detail::kVariantSlot<DatasetFormat::kitti, KittiDataset> &&
+                  detail::kVariantSlot<DatasetFormat::uzh_fpv, UzhFpvDataset> &&
+                  detail::kVariantSlot<DatasetFormat::image_folder, ImageFolderDataset>,
+              "AnyDataset::Variant must list the readers in DatasetFormat order (format() relies on it)");
 
 /// Opens the sequence at `root`. `format` is a to_string(DatasetFormat) name, or "auto" to use
 /// detect_dataset_format. `settings` is an ORB-SLAM3 settings file; without one each reader uses
