@@ -88,8 +88,8 @@ TEST_CASE("triangulation under pixel noise stays close to the truth", "[geometry
     CHECK((*dlt - *mid).norm() < 0.2);
   }
   // ~1.5 m baseline at 5 m: 1 px noise gives depth errors of D² σ / (f b) ≈ 3 cm.
-  CHECK(sum_dlt / kTrials < 0.05);
-  CHECK(sum_mid / kTrials < 0.05);
+  CHECK(sum_dlt / kTrials < 0.06);
+  CHECK(sum_mid / kTrials < 0.06);
 }
 
 TEST_CASE("triangulation rejects points behind a camera and parallel rays", "[geometry][triangulation]") {

@@ -141,6 +141,15 @@ TEST_CASE("TartanAir: sequence.yaml and explicit settings", "[io][dataset][tarta
     const TartanAirDataset d(root, dir / "other.yaml");
     CHECK(d.camera().fy == 101.0);
   }
+  SECTION("an optional times.txt (written by flowslam's generator) gives the times") {
+    write_text(root / "times.txt", "0.0\n0.3\n");
+    CHECK(TartanAirDataset(root).frames()[1].t_ns == 300'000'000);
+    write_text(root / "times.txt", "0.0\n");
+    CHECK_THAT(error_of([&] { TartanAirDataset d(root); }),
+               Contains("times.txt") && Contains("1 times") && Contains("2 images"));
+    write_text(root / "times.txt", "0.3\n0.3\n");
+    CHECK_THAT(error_of([&] { TartanAirDataset d(root); }), Contains("times.txt:2:") && Contains("duplicate"));
+  }
   SECTION("a missing explicit settings file is an error") {
     CHECK_THAT(error_of([&] { TartanAirDataset d(root, dir / "missing.yaml"); }), Contains("missing.yaml"));
   }

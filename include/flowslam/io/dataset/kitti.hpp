@@ -64,25 +64,8 @@ class KittiDataset : public detail::SequenceBase {
     }
 
     const auto images = detail::list_images(root / "image_0", {".png"});
-    const auto times_path = root / "times.txt";
-    detail::require_file(times_path, "KITTI times");
-    const std::string tfile = times_path.string();
-    const auto lines = detail::read_data_lines(times_path);
-    if (lines.size() != images.size()) {
-      throw Error("KITTI: '" + tfile + "' has " + std::to_string(lines.size()) + " times but '" +
-                  (root / "image_0").string() + "' has " + std::to_string(images.size()) + " images");
-    }
-    std::optional<TimestampNs> prev;
-    for (std::size_t i = 0; i < lines.size(); ++i) {
-      const auto f = detail::split_fields(lines[i].text, " \t");
-      if (f.size() != 1) {
-        throw ParseError(tfile, lines[i].number, "expected one time in seconds, found " + std::to_string(f.size()) + " fields");
-      }
-      const TimestampNs t = detail::expect_timestamp_ns(f[0], tfile, lines[i].number);
-      detail::require_increasing(prev, t, tfile, lines[i].number);
-      prev = t;
-      frames_.push_back(FrameRecord{i, t, images[i], std::nullopt});
-    }
+    const auto times = detail::read_times_file(root / "times.txt", images.size(), root / "image_0");
+    for (std::size_t i = 0; i < images.size(); ++i) frames_.push_back(FrameRecord{i, times[i], images[i], std::nullopt});
     fill_image_size_from_first_frame();
 
     std::error_code ec;

@@ -58,8 +58,11 @@ inline constexpr double kTartanAirFps = 10.0;
 ///   image_left/NNNNNN_left.png  (all *.png, sorted by name; frame i ↔ line i of pose_left.txt)
 ///   pose_left.txt               (optional; `tx ty tz qx qy qz qw` per line, NED, camera-to-world)
 ///   sequence.yaml               (optional ORB-SLAM3 settings, used when no settings path is passed)
-/// Poses are converted to the optical frame (see tartanair_ned_to_optical). Times: t_i = i / fps, fps =
-/// `Camera.fps` or kTartanAirFps. Without settings the camera is tartanair_default_camera().
+///   times.txt                   (optional, not in TartanAir itself: one time in seconds per image, KITTI-style;
+///                                flowslam's sequence generator writes it to show dropped frames)
+/// Poses are converted to the optical frame (see tartanair_ned_to_optical). Times: from times.txt when present,
+/// else t_i = i / fps, fps = `Camera.fps` or kTartanAirFps. Without settings the camera is
+/// tartanair_default_camera().
 class TartanAirDataset : public detail::SequenceBase {
  public:
   explicit TartanAirDataset(const std::filesystem::path& root,
@@ -80,8 +83,12 @@ class TartanAirDataset : public detail::SequenceBase {
       frames_[i].t_ns = detail::frame_time_from_fps(i, settings_.camera.fps);
       frames_[i].image_path = images[i];
     }
-    const auto pose_file = root / "pose_left.txt";
     std::error_code ec;
+    if (std::filesystem::is_regular_file(root / "times.txt", ec)) {
+      const auto times = detail::read_times_file(root / "times.txt", images.size(), root / "image_left");
+      for (std::size_t i = 0; i < images.size(); ++i) frames_[i].t_ns = times[i];
+    }
+    const auto pose_file = root / "pose_left.txt";
     if (std::filesystem::exists(pose_file, ec)) {
       read_poses(pose_file, images.size(), (root / "image_left").string());
     } else {

@@ -260,6 +260,34 @@ inline void require_increasing(std::optional<TimestampNs> prev, TimestampNs t, c
   }
 }
 
+/// Reads a `times.txt` (KITTI's format: one time in seconds per line, decimal text, strictly increasing) that
+/// must hold exactly `n_images` times, one per image of `image_dir`; errors name the file (and line, or both
+/// counts).
+[[nodiscard]] inline std::vector<TimestampNs> read_times_file(const std::filesystem::path& path, std::size_t n_images,
+                                                              const std::filesystem::path& image_dir) {
+  require_file(path, "times file");
+  const std::string file = path.string();
+  const auto lines = read_data_lines(path);
+  if (lines.size() != n_images) {
+    throw Error("'" + file + "' has " + std::to_string(lines.size()) + " times but '" + image_dir.string() +
+                "' has " + std::to_string(n_images) + " images");
+  }
+  std::vector<TimestampNs> out;
+  out.reserve(lines.size());
+  std::optional<TimestampNs> prev;
+  for (const auto& l : lines) {
+    const auto f = split_fields(l.text, " \t");
+    if (f.size() != 1) {
+      throw ParseError(file, l.number, "expected one time in seconds, found " + std::to_string(f.size()) + " fields");
+    }
+    const TimestampNs t = expect_timestamp_ns(f[0], file, l.number);
+    require_increasing(prev, t, file, l.number);
+    prev = t;
+    out.push_back(t);
+  }
+  return out;
+}
+
 }  // namespace detail
 
 FLOWSLAM_END_NAMESPACE
