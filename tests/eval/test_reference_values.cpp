@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "flowslam/eval/evaluate.hpp"
+#include "flowslam/eval/tartanair_kitti.hpp"
 #include "flowslam/io/trajectory.hpp"
 #include "support/data.hpp"
 #include "support/mini_json.hpp"
@@ -207,6 +208,12 @@ TEST_CASE("the TartanAir tool's scale formula and official ATE are reproduced", 
   require_close(with_scale.ate_t.rmse, official["tartanair/sample_official_seed0"]["ate_score"].num(), 1e-6, "ate_score");
   require_close(no_scale.ate_t.rmse, official["tartanair/sample_official_noscale"]["ate_score"].num(), 1e-6,
                 "ate_score without scale");
+  // The KITTI score (the random-pair RPE is not reproducible: the tool samples unseeded pairs).
+  const Json& kitti = official["tartanair/sample_official_seed0"]["kitti_score_rot_deg_per_m_trans_ratio"];
+  const TartanAirKittiScore k = tartanair_kitti_score(c.gt.poses, c.est.poses, /*with_scale=*/true);
+  require_close(k.rot_deg_per_m, kitti.array[0].num(), 1e-6, "kitti score rotation [deg/m]");
+  require_close(k.trans_ratio, kitti.array[1].num(), 1e-6, "kitti score translation ratio");
+  require_close(k.rescale, 1.076031448628335, 1e-12, "the tool's printed 'Scale, 1.076031448628335'");
 }
 
 TEST_CASE("the statistics evo's own repository stores for KITTI 00 are reproduced", "[eval][reference]") {

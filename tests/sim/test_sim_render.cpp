@@ -113,10 +113,10 @@ TEST_CASE("renderer output is bit-identical for 1 and 2 threads and across runs"
 }
 
 TEST_CASE("GT flow: warping the next frame by the flow reproduces the current one (MAE < 2 gray levels)", "[sim][flow]") {
-  // Static scenes, no noise, no blur (the correctness check), at 320×240.
+  // Static scenes, no noise, no blur (the correctness check), at the suites' 640×480.
   for (const char* name : {"easy_00", "easy_02", "hard_01", "hard_05", "indoor_45_medium"}) {
     INFO("sequence " << name);
-    auto spec = simtest::clean(simtest::small(sim::sequence_spec(name), 320, 240, 256));
+    auto spec = simtest::clean(simtest::small(sim::sequence_spec(name), 640, 480, 512));
     sim::SequenceGenerator gen(spec);
     for (int i : {20, 61}) {
       const sim::SimFrame a = gen.render(i), b = gen.render(i + 1);

@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "flowslam/eval/evaluate.hpp"
+#include "flowslam/eval/tartanair_kitti.hpp"
 #include "flowslam/io/trajectory.hpp"
 #include "flowslam/viz/trajectory_plot.hpp"
 
@@ -37,6 +38,8 @@ Evaluates the estimated trajectory EST against the ground truth GT (docs/evaluat
   --start B --end B                       evaluate GT range [start, end): frame index N, seconds after the
                                           first GT stamp Xs, or a percentage P%
   --lengths L1,L2,...                     rpg relative-error lengths in metres (default 10..50 % of the path)
+  --tartanair-kitti                       also compute the TartanAir tool's KITTI score (row pairing; with
+                                          its monocular rescale unless --align se3|none)
   --json FILE                             write the report as JSON
   --plot FILE.png                         draw the top-down view of GT and the aligned estimate
   -h, --help                              this text
@@ -63,6 +66,7 @@ int main(int argc, char** argv) {
   EvaluationConfig config;
   TrajectoryReadOptions read_options;
   std::string json_path, plot_path;
+  bool tartanair_kitti = false;
 
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -114,6 +118,8 @@ int main(int argc, char** argv) {
         if (!L || *L <= 0.0) usage_error("--lengths takes positive lengths in metres, comma separated");
         config.relative_lengths.push_back(*L);
       }
+    } else if (arg == "--tartanair-kitti") {
+      tartanair_kitti = true;
     } else if (arg == "--json") {
       json_path = value();
     } else if (arg == "--plot") {
@@ -139,9 +145,19 @@ int main(int argc, char** argv) {
     const Trajectory est = read_trajectory(positional[1], ef, read_options);
     const EvaluationReport report = evaluate_trajectory(gt, est, config);
     std::fputs(to_table(report).c_str(), stdout);
+    std::string json = to_json(report);
+    if (tartanair_kitti) {
+      const bool scaled = config.alignment.method == AlignmentMethod::sim3 ||
+                          config.alignment.method == AlignmentMethod::tartanair_sim3;
+      const auto k = tartanair_kitti_score(gt.poses, est.poses, scaled);
+      std::printf("TartanAir KITTI score: %.6f deg/m, %.6f (translation ratio), rescale %.6f\n", k.rot_deg_per_m,
+                  k.trans_ratio, k.rescale);
+      json.insert(json.size() - 3, ",\n  \"tartanair_kitti_score\": [" + detail::json_number(k.rot_deg_per_m) + ", " +
+                                       detail::json_number(k.trans_ratio) + "]");
+    }
     if (!json_path.empty()) {
       std::ofstream out(json_path);
-      out << to_json(report);
+      out << json;
       if (!out) throw Error("cannot write '" + json_path + "'");
     }
     if (!plot_path.empty()) {
