@@ -260,7 +260,7 @@ class Renderer {
     const float dsx = t * (q.au - ud * q.an * k), drx = t * (q.av - vd * q.an * k);
     const float dsy = t * (q.bu - ud * q.bn * k), dry = t * (q.bv - vd * q.bn * k);
     const float foot2 = std::max(dsx * dsx + drx * drx, dsy * dsy + dry * dry) * q.inv_texel * q.inv_texel;
-    const float lod = 0.5f * std::log2(std::max(foot2, 1e-12f));
+    const float lod = 0.5f * fast_log2(std::max(foot2, 1e-12f));
     const float albedo = q.gain * q.tex->sample(s * q.inv_texel + q.off_u, r * q.inv_texel + q.off_v, lod) + q.bias;
     float light = q.flat_light;
     if (q.lm != nullptr) {

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -327,27 +328,52 @@ class MipTexture {
                                           level.at<float>(2 * r + 1, 2 * c) + level.at<float>(2 * r + 1, 2 * c + 1));
       level = next;
     }
+    for (std::size_t l = 0; l < levels_.size(); ++l) {
+      data_.push_back(levels_[l].ptr<float>(0));
+      sizes_.push_back(levels_[l].cols);
+      scales_.push_back(1.0f / static_cast<float>(1 << l));
+    }
   }
+  MipTexture(const MipTexture& o) : size_(o.size_), levels_(o.levels_), sizes_(o.sizes_), scales_(o.scales_) { rebind(); }
+  MipTexture& operator=(const MipTexture& o) {
+    size_ = o.size_;
+    levels_ = o.levels_;
+    sizes_ = o.sizes_;
+    scales_ = o.scales_;
+    rebind();
+    return *this;
+  }
+  MipTexture(MipTexture&&) noexcept = default;
+  MipTexture& operator=(MipTexture&&) noexcept = default;
 
   [[nodiscard]] int size() const noexcept { return size_; }
   [[nodiscard]] int num_levels() const noexcept { return static_cast<int>(levels_.size()); }
   [[nodiscard]] const cv::Mat& level(int l) const { return levels_[static_cast<std::size_t>(l)]; }
 
   /// Bilinear sample of level `l` at level-0 texel coordinates (s, t); texel centres at integers + 0.5.
+  /// (Hand-written rather than cv::remap: one sample per call, wrap addressing, no allocation.)
   [[nodiscard]] float bilinear(int l, float s, float t) const noexcept {
-    const cv::Mat& m = levels_[static_cast<std::size_t>(l)];
-    const float scale = 1.0f / static_cast<float>(1 << l);
+    const auto lu = static_cast<std::size_t>(l);
+    const float* m = data_[lu];
+    const int n = sizes_[lu];
+    const float scale = scales_[lu];
     const float x = s * scale - 0.5f, y = t * scale - 0.5f;
-    const float xf = std::floor(x), yf = std::floor(y);
-    const int mask = m.cols - 1;
-    const int x0 = static_cast<int>(xf) & mask, y0 = static_cast<int>(yf) & mask;
+    const int xi = fast_floor(x), yi = fast_floor(y);
+    const int mask = n - 1;
+    const int x0 = xi & mask, y0 = yi & mask;
     const int x1 = (x0 + 1) & mask, y1 = (y0 + 1) & mask;
-    const float ax = x - xf, ay = y - yf;
-    const float* r0 = m.ptr<float>(y0);
-    const float* r1 = m.ptr<float>(y1);
+    const float ax = x - static_cast<float>(xi), ay = y - static_cast<float>(yi);
+    const float* r0 = m + static_cast<std::ptrdiff_t>(y0) * n;
+    const float* r1 = m + static_cast<std::ptrdiff_t>(y1) * n;
     const float a = r0[x0] + ax * (r0[x1] - r0[x0]);
     const float b = r1[x0] + ax * (r1[x1] - r1[x0]);
     return a + ay * (b - a);
+  }
+
+  /// floor() for |x| < 2³¹ without a libm call (x86-64 baseline has no SSE4.1 roundss).
+  [[nodiscard]] static int fast_floor(float x) noexcept {
+    const int i = static_cast<int>(x);
+    return i - (x < static_cast<float>(i) ? 1 : 0);
   }
 
   /// Trilinear sample: `lod` = log2(texels per pixel footprint), clamped to the chain.
@@ -362,9 +388,30 @@ class MipTexture {
   }
 
  private:
+  void rebind() {
+    data_.clear();
+    for (const auto& m : levels_) data_.push_back(m.ptr<float>(0));
+  }
+
   int size_ = 0;
-  std::vector<cv::Mat> levels_;
+  std::vector<cv::Mat> levels_;  // continuous CV_32F, shared (cv::Mat reference counting) between copies
+  std::vector<const float*> data_;
+  std::vector<int> sizes_;
+  std::vector<float> scales_;
 };
+
+/// log2(x) for normal x > 0 from the float's exponent and a cubic fit of log2 on the mantissa [1, 2)
+/// (|error| < 0.0014 level, enough for a mip level; avoids a libm call per pixel).
+[[nodiscard]] inline float fast_log2(float x) noexcept {
+  std::uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  const int e = static_cast<int>((bits >> 23) & 0xFF) - 127;
+  bits = (bits & 0x007FFFFFu) | 0x3F800000u;
+  float m;
+  std::memcpy(&m, &bits, sizeof m);
+  const float t = m - 1.0f;  // least-squares cubic for log2(1 + t) on [0, 1], |error| < 0.0014
+  return static_cast<float>(e) + t * (1.4234853f + t * (-0.58773377f + t * 0.16555885f));
+}
 
 }  // namespace sim
 FLOWSLAM_END_NAMESPACE

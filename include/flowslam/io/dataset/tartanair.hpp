@@ -13,6 +13,7 @@
 #include "flowslam/io/dataset/detail/sequence.hpp"
 #include "flowslam/io/detail/parse.hpp"
 #include "flowslam/io/settings.hpp"
+#include "flowslam/io/trajectory.hpp"
 #include "flowslam/version.hpp"
 
 FLOWSLAM_BEGIN_NAMESPACE
@@ -34,25 +35,8 @@ inline constexpr double kTartanAirFps = 10.0;
   return c;
 }
 
-/// The axis permutation P that maps NED body coordinates (x forward, y right, z down) to the camera optical
-/// frame (x right, y down, z forward): p_opt = P · p_ned = (y, z, x). It is a proper rotation (det +1).
-[[nodiscard]] inline Mat3d tartanair_ned_to_optical() {
-  Mat3d P;
-  P << 0, 1, 0,  //
-      0, 0, 1,   //
-      1, 0, 0;
-  return P;
-}
-
-/// Converts one TartanAir pose (NED world, NED body: x forward, y right, z down) to the optical convention
-/// for BOTH frames: T_world_cam = P · T_ned_body · Pᵀ, i.e. R' = P R Pᵀ and t' = P t. On the file's
-/// (tx ty tz qx qy qz qw) this is the column permutation [1, 2, 0, 4, 5, 3, 6] used by DROID-SLAM's
-/// TartanAir loader: t' = (ty, tz, tx) and the quaternion's vector part is permuted the same way.
-[[nodiscard]] inline SE3d tartanair_ned_to_optical(const Eigen::Quaterniond& q_ned, const Vec3d& t_ned) {
-  const Mat3d P = tartanair_ned_to_optical();
-  const Mat3d R = P * q_ned.toRotationMatrix() * P.transpose();
-  return SE3d(Eigen::Quaterniond(R).normalized(), Vec3d(P * t_ned));
-}
+// The NED → optical conversion (T_world_cam = P · T_ned_body · Pᵀ, DROID-SLAM's [1, 2, 0, 4, 5, 3, 6]) is
+// tartanair_optical_from_ned in flowslam/io/trajectory.hpp.
 
 /// A TartanAir v1 sequence folder:
 ///   image_left/NNNNNN_left.png  (all *.png, sorted by name; frame i ↔ line i of pose_left.txt)
@@ -60,7 +44,7 @@ inline constexpr double kTartanAirFps = 10.0;
 ///   sequence.yaml               (optional ORB-SLAM3 settings, used when no settings path is passed)
 ///   times.txt                   (optional, not in TartanAir itself: one time in seconds per image, KITTI-style;
 ///                                flowslam's sequence generator writes it to show dropped frames)
-/// Poses are converted to the optical frame (see tartanair_ned_to_optical). Times: from times.txt when present,
+/// Poses are converted to the optical frame (see tartanair_optical_from_ned). Times: from times.txt when present,
 /// else t_i = i / fps, fps = `Camera.fps` or kTartanAirFps. Without settings the camera is
 /// tartanair_default_camera().
 class TartanAirDataset : public detail::SequenceBase {
@@ -115,7 +99,7 @@ class TartanAirDataset : public detail::SequenceBase {
       double v[7];
       for (std::size_t k = 0; k < 7; ++k) v[k] = detail::expect_finite_double(f[k], file, l.number, kNames[k]);
       const Eigen::Quaterniond q = detail::checked_unit_quaternion(v[6], v[3], v[4], v[5], file, l.number);
-      frames_[i].T_world_cam = tartanair_ned_to_optical(q, Vec3d(v[0], v[1], v[2]));
+      frames_[i].T_world_cam = tartanair_optical_from_ned(SE3d(q, Vec3d(v[0], v[1], v[2])));
     }
   }
 };
