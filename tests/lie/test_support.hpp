@@ -184,7 +184,7 @@ template <typename G> void check_jacobians_numerically(const std::vector<typenam
     const Point p = points[i];
 
     MatDD J_exp_tangent;
-    G::exp(tau, &J_exp_tangent);
+    const G x_with_j = G::exp(tau, &J_exp_tangent);
     CHECK(flowslam::check_jacobian([](const Tangent& t) { return G::exp(t); }, tau, J_exp_tangent) < tolerance);
     MatDD J_log_x;
     const Tangent tau_log = x.log(&J_log_x);
@@ -195,20 +195,23 @@ template <typename G> void check_jacobians_numerically(const std::vector<typenam
     CHECK(max_diff(G::left_jacobian(tau), x.adjoint() * G::right_jacobian(tau)) < tolerance);
     CHECK(max_diff(G::left_jacobian(tau), G::right_jacobian(typename G::Tangent(-tau))) < tolerance);
     MatDD J_inv_x;
-    CHECK(group_diff(x.inverse(&J_inv_x), x.inverse()) == 0.0);
+    const G x_inv = x.inverse(&J_inv_x);
+    CHECK(group_diff(x_inv, x.inverse()) == 0.0);
     CHECK(flowslam::check_jacobian([](const G& g) { return g.inverse(); }, x, J_inv_x) < tolerance);
     MatDD J_out_a;
     MatDD J_out_b;
-    CHECK(group_diff(x.compose(y, &J_out_a, &J_out_b), x * y) == 0.0);
+    const G xy = x.compose(y, &J_out_a, &J_out_b);
+    CHECK(group_diff(xy, x * y) == 0.0);
     CHECK(flowslam::check_jacobian([&](const G& g) { return g * y; }, x, J_out_a) < tolerance);
     CHECK(flowslam::check_jacobian([&](const G& g) { return x * g; }, y, J_out_b) < tolerance);
     Mat3D J_out_x;
     Eigen::Matrix3d J_out_p;
-    CHECK(max_diff(x.act(p, &J_out_x, &J_out_p), x * p) == 0.0);
+    const Point xp = x.act(p, &J_out_x, &J_out_p);
+    CHECK(max_diff(xp, x * p) == 0.0);
     CHECK(flowslam::check_jacobian([&](const G& g) { return g * p; }, x, J_out_x) < tolerance);
     CHECK(flowslam::check_jacobian([&](const Point& q) { return x * q; }, p, J_out_p) < tolerance);
     // an optional Jacobian does not change the value
-    CHECK(group_diff(G::exp(tau, &J_exp_tangent), x) == 0.0);
+    CHECK(group_diff(x_with_j, x) == 0.0);
   }
 }
 

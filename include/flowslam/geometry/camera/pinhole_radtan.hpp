@@ -155,8 +155,8 @@ class PinholeRadtan {
 
   /// Unit-norm bearing of a raw pixel, or nullopt when the Newton inversion of the distortion does not
   /// converge inside the valid domain. Newton's method (quadratic convergence, a handful of iterations
-  /// to 1e-13) is used instead of cv::undistortPoints, whose default is 5 fixed-point iterations and is
-  /// off by up to pixels near the corners of strongly distorted images.
+  /// to 1e-14) is used instead of cv::undistortPoints, whose default (what ORB-SLAM3 calls) stops after 5
+  /// fixed-point iterations: 0.57 px off at the corners of EuRoC's 752×480 images (see test_camera.cpp).
   [[nodiscard]] std::optional<Vec3d> unproject(const Vec2d& pixel) const {
     const auto m = undistort_normalized(pixel);
     if (!m) return std::nullopt;
