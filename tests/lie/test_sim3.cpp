@@ -61,6 +61,19 @@ std::vector<Vec7d> sim3_samples(bool include_near_pi_tight) {
 
 }  // namespace
 
+TEST_CASE("SO3, SE3 and Sim3 model the LieGroup concept for every scalar", "[lie][concept]") {
+  STATIC_REQUIRE(flowslam::LieGroup<flowslam::SO3<lie_test::Jet>>);
+  STATIC_REQUIRE(flowslam::LieGroup<flowslam::SE3<lie_test::Jet>>);
+  STATIC_REQUIRE(flowslam::LieGroup<flowslam::Sim3<lie_test::Jet>>);
+  STATIC_REQUIRE(flowslam::LieGroup<flowslam::SE3f>);
+  STATIC_REQUIRE(flowslam::LieGroup<Sim3d>);
+  STATIC_REQUIRE_FALSE(flowslam::LieGroup<Eigen::Vector3d>);
+  STATIC_REQUIRE_FALSE(flowslam::LieGroup<double>);
+  STATIC_REQUIRE(Sim3d::kDof == 7);
+  STATIC_REQUIRE(Sim3d::kNumParams == 8);
+  STATIC_REQUIRE(SE3d::kNumParams == 7);
+}
+
 TEMPLATE_TEST_CASE("Sim3 group properties", "[lie][sim3]", LIE_TEST_SCALARS) {
   lie_test::check_group_properties<Sim3, TestType>(sim3_samples(false));
 }

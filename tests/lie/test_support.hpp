@@ -210,6 +210,19 @@ template <typename G> void check_jacobians_numerically(const std::vector<typenam
     CHECK(max_diff(xp, x * p) == 0.0);
     CHECK(flowslam::check_jacobian([&](const G& g) { return g * p; }, x, J_out_x) < tolerance);
     CHECK(flowslam::check_jacobian([&](const Point& q) { return x * q; }, p, J_out_p) < tolerance);
+    // parameter-block Jacobians (what a ceres::Manifold needs)
+    using Params = Eigen::Matrix<double, G::kNumParams, 1>;
+    Params params;
+    x.to_params(params.data());
+    const auto params_of = [&](const Tangent& d) {
+      Params out;
+      (x * G::exp(d)).to_params(out.data());
+      return out;
+    };
+    CHECK(flowslam::check_jacobian(params_of, Tangent::Zero().eval(), x.J_params_tangent()) < tolerance);
+    const auto tangent_of = [&](const Params& q) { return (x.inverse() * G::from_params(q.data())).log(); };
+    CHECK(flowslam::check_jacobian(tangent_of, params, x.J_tangent_params()) < tolerance);
+    CHECK(max_diff(x.J_tangent_params() * x.J_params_tangent(), MatDD::Identity()) < 1e-14);
     // an optional Jacobian does not change the value
     CHECK(group_diff(x_with_j, x) == 0.0);
   }
@@ -247,6 +260,7 @@ template <template <typename> class GT> void check_jacobians_with_jets(const std
       return (x * Gj::exp(d)) * cast_vec<Jet, 3>(Eigen::Vector3d(p));
     };
     CHECK(max_diff(jet_jacobian<3, kDof>(act_fn, zero), J_out_x) < tolerance);
+    CHECK(max_diff(x * p, xp) < tolerance);  // a Jet group acts on a double point
     // Jets straight through exp at τ and through log at X: finite derivatives
     const auto exp_direct = [](const TangentJ& t) -> TangentJ { return Gj::exp(t).log(); };
     const MatDD J_round_trip = jet_jacobian<kDof, kDof>(exp_direct, tau);

@@ -45,9 +45,9 @@ template <typename S> inline real_scalar_t<S> scalar_value(const S& x) {
   }
 }
 
-/// Below this squared angle the closed forms switch to Taylor series (sqrt(ε) of the real type: the
-/// series truncated after the θ⁴ term are then exact to ε, and the closed forms just above lose at most
-/// ε absolute in the products they feed). Keeps Jet derivatives finite at θ = 0 (no sqrt(0), no 0/0).
+/// Below this squared angle exp/log switch to their Taylor series: sqrt(ε) of the real type, where the series
+/// truncated after the θ⁴ term are exact to ε. The series keep Jet derivatives finite at θ = 0 (no sqrt(0),
+/// no 0/0); the closed forms used above it have no cancellation.
 template <typename S> inline real_scalar_t<S> small_angle_sq() {
   using R = real_scalar_t<S>;
   return std::sqrt(std::numeric_limits<R>::epsilon());

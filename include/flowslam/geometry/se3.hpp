@@ -88,6 +88,21 @@ template <typename S> class SE3 {
     q_xyzw_t[6] = t_.z();
   }
 
+  /// d params(T·Exp(δ))/dδ at δ = 0 (7×6), for ceres::Manifold::PlusJacobian: [0, J_q; R, 0].
+  [[nodiscard]] Mat<S, 7, 6> J_params_tangent() const {
+    Mat<S, 7, 6> j = Mat<S, 7, 6>::Zero();
+    j.template block<4, 3>(0, 3) = so3_.J_params_tangent();
+    j.template block<3, 3>(4, 0) = so3_.matrix();
+    return j;
+  }
+  /// d Log(T⁻¹·from_params(p))/dp at p = params(T) (6×7), for ceres::Manifold::MinusJacobian: [0, Rᵀ; J_q⁻, 0].
+  [[nodiscard]] Mat<S, 6, 7> J_tangent_params() const {
+    Mat<S, 6, 7> j = Mat<S, 6, 7>::Zero();
+    j.template block<3, 3>(0, 4) = so3_.matrix().transpose();
+    j.template block<3, 4>(3, 0) = so3_.J_tangent_params();
+    return j;
+  }
+
   [[nodiscard]] const SO3<S>& so3() const { return so3_; }
   SO3<S>& so3() { return so3_; }
   [[nodiscard]] const Vec3<S>& translation() const { return t_; }

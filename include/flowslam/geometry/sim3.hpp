@@ -177,6 +177,24 @@ template <typename S> class Sim3 {
     q_xyzw_t_s[7] = s_;
   }
 
+  /// d params(S·Exp(δ))/dδ at δ = 0 (8×7), for ceres::Manifold::PlusJacobian: q rows from φ (as SO3), t rows
+  /// from ρ (sR), the s row from σ (s).
+  [[nodiscard]] Mat<S, 8, 7> J_params_tangent() const {
+    Mat<S, 8, 7> j = Mat<S, 8, 7>::Zero();
+    j.template block<4, 3>(0, 3) = so3_.J_params_tangent();
+    j.template block<3, 3>(4, 0) = s_ * so3_.matrix();
+    j(7, 6) = s_;
+    return j;
+  }
+  /// d Log(S⁻¹·from_params(p))/dp at p = params(S) (7×8), for ceres::Manifold::MinusJacobian.
+  [[nodiscard]] Mat<S, 7, 8> J_tangent_params() const {
+    Mat<S, 7, 8> j = Mat<S, 7, 8>::Zero();
+    j.template block<3, 3>(0, 4) = so3_.matrix().transpose() / s_;
+    j.template block<3, 4>(3, 0) = so3_.J_tangent_params();
+    j(6, 7) = S(1) / s_;
+    return j;
+  }
+
   [[nodiscard]] const S& scale() const { return s_; }
   [[nodiscard]] const SO3<S>& so3() const { return so3_; }
   SO3<S>& so3() { return so3_; }

@@ -118,6 +118,23 @@ template <typename S> class SO3 {
     q_xyzw[3] = q_.w();
   }
 
+  /// d params(R·Exp(δ))/dδ at δ = 0 (4×3), for ceres::Manifold::PlusJacobian:
+  /// ½[q_w I + [q_v]×; −q_vᵀ] (the quaternion product q ⊗ [δ/2, 1]).
+  [[nodiscard]] Mat<S, 4, 3> J_params_tangent() const {
+    Mat<S, 4, 3> j;
+    j.template topRows<3>() = S(0.5) * (q_.w() * Mat3<S>::Identity() + hat(q_.vec()));
+    j.row(3) = S(-0.5) * q_.vec().transpose();
+    return j;
+  }
+  /// d Log(R⁻¹·from_params(p))/dp at p = params(R) (3×4), for ceres::Manifold::MinusJacobian:
+  /// 2[q_w I − [q_v]×, −q_v]; a left inverse of J_params_tangent(), zero along q itself (normalisation).
+  [[nodiscard]] Mat<S, 3, 4> J_tangent_params() const {
+    Mat<S, 3, 4> j;
+    j.template leftCols<3>() = S(2) * (q_.w() * Mat3<S>::Identity() - hat(q_.vec()));
+    j.col(3) = S(-2) * q_.vec();
+    return j;
+  }
+
   [[nodiscard]] const Quaternion& quaternion() const { return q_; }
   [[nodiscard]] Mat3<S> matrix() const { return q_.toRotationMatrix(); }
 

@@ -332,15 +332,23 @@ inline void build_open(BuiltScene& out, const SceneParams& p, Rng& rng, bool for
   }
   // Trees: trunk + canopy box; bushes and rocks; low walls.
   const int trunk_m = pal.material(TextureKind::wood, 0.003, false, 0.6, 0.8);
-  const int n_trees = static_cast<int>(out.path.length() * (forest ? 2.5 : 0.6));
+  // Forest: dense trees plus undergrowth (bushes, hedges) close to the path.
+  const int n_trees = static_cast<int>(out.path.length() * (forest ? 5.0 : 0.6));
   for (int i = 0; i < n_trees; ++i) {
     const double s = rng.uniform(0.0, out.path.length());
-    const double dist = (forest ? rng.uniform(0.0, 18.0) : rng.uniform(0.0, 25.0)) + p.clearance;
+    const double kind = rng.uniform();
+    const bool undergrowth = forest && kind >= 0.45;
+    const double dist = (undergrowth ? rng.uniform(0.0, 6.0) : forest ? rng.uniform(0.0, 15.0) : rng.uniform(0.0, 25.0)) +
+                        p.clearance;
     const Vec2d c = out.path.point(s) + out.path.normal(s) * (rng.uniform() < 0.5 ? -1 : 1) * dist;
     const double canopy = rng.uniform(0.8, 2.2);
     const double trunk_h = rng.uniform(1.8, 3.5);
-    const double kind = rng.uniform();
-    if (kind < 0.65) {
+    if (undergrowth) {
+      const double b = rng.uniform(0.3, 1.0);
+      if (!far_enough(c, b * 1.45)) continue;
+      const int m = pal.material(TextureKind::foliage, 0.003, false, 0.7, 1.3);
+      sc.add_box(Vec3d(c.x(), c.y(), b * 0.9), Vec3d(b, b * rng.uniform(0.6, 1.4), b * 0.9), rng.uniform(0.0, 3.14), m);
+    } else if (kind < 0.65) {
       if (!far_enough(c, canopy * 1.45)) continue;
       const double tr = rng.uniform(0.1, 0.25);
       sc.add_box(Vec3d(c.x(), c.y(), trunk_h / 2), Vec3d(tr, tr, trunk_h / 2), rng.uniform(0.0, 3.14), trunk_m);

@@ -116,13 +116,15 @@ class SequenceGenerator {
     const auto& c = spec_.conditions;
     const int ls = light_state(i);
     const int n_sub = c.blur_exposure_s > 0.0 ? std::max(1, c.blur_subframes) : 1;
-    renderer_.render(motion_.pose(f.time_s), f.time_s, ls, out_, true);
+    // Geometry (and, without blur, the image) at mid-exposure; with blur the image integrates n_sub
+    // sub-frames spread over the exposure, so the cost is (n_sub + geometry-only pass).
+    renderer_.render(motion_.pose(f.time_s), f.time_s, ls, out_, n_sub == 1);
     f.depth = out_.depth.clone();
     f.object = out_.object.clone();
     if (n_sub == 1) {
       out_.radiance.copyTo(acc_);
     } else {
-      acc_.create(out_.radiance.size(), CV_32F);
+      acc_.create(spec_.camera.height, spec_.camera.width, CV_32F);
       acc_.setTo(0.0f);
       for (int k = 0; k < n_sub; ++k) {
         const double ts = f.time_s + c.blur_exposure_s * ((k + 0.5) / n_sub - 0.5);

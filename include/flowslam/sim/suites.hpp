@@ -211,12 +211,12 @@ inline std::vector<SequenceSpec> make_fpv_like() {
     blur(s, 0.006);
     add(s, 0.8, "hangar, forward camera, hard, motion blur");
   }
-  add(fpv_base("indoor_45_easy", true, true, 5.0), 0.8, "hangar, 45°-down camera close to the floor, easy");
+  add(fpv_base("indoor_45_easy", true, true, 5.0), 0.8, "hangar, 45-deg-down camera close to the floor, easy");
   {
     auto s = fpv_base("indoor_45_medium", true, true, 7.0);
     s.conditions.drop_start = 150;
     s.conditions.drop_count = 3;
-    add(s, 0.8, "hangar, 45°-down, medium, 100 ms dropped-frame gap at frame 150 (In.45.9-like)");
+    add(s, 0.8, "hangar, 45-deg-down, medium, 100 ms dropped-frame gap at frame 150 (In.45.9-like)");
   }
   {
     auto s = fpv_base("indoor_45_hard", true, true, 9.0);
@@ -224,7 +224,7 @@ inline std::vector<SequenceSpec> make_fpv_like() {
     s.conditions.drop_start = 120;
     s.conditions.drop_count = 3;
     blur(s, 0.006);
-    add(s, 0.8, "hangar, 45°-down, hard, motion blur, 100 ms gap at frame 120 (In.45.14-like)");
+    add(s, 0.8, "hangar, 45-deg-down, hard, motion blur, 100 ms gap at frame 120 (In.45.14-like)");
   }
   add(fpv_base("outdoor_forward_easy", false, false, 9.0), 0.8, "outdoor field, forward camera, easy");
   add(fpv_base("outdoor_forward_medium", false, false, 12.0), 0.8, "outdoor field, forward camera, medium");
@@ -233,7 +233,7 @@ inline std::vector<SequenceSpec> make_fpv_like() {
     blur(s, 0.005);
     add(s, 0.8, "outdoor field, forward camera, hard, motion blur");
   }
-  add(fpv_base("outdoor_45", false, true, 10.0), 0.8, "outdoor field, 45°-down camera");
+  add(fpv_base("outdoor_45", false, true, 10.0), 0.8, "outdoor field, 45-deg-down camera");
   return v;
 }
 

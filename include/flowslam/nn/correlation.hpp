@@ -1,0 +1,156 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// flowslam/nn: RAFT's all-pairs correlation volume, its average-pooled pyramid and the radius lookup.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "flowslam/core/error.hpp"
+#include "flowslam/nn/detail/gemm.hpp"
+#include "flowslam/nn/layers/pooling.hpp"
+#include "flowslam/nn/tensor.hpp"
+#include "flowslam/nn/thread_pool.hpp"
+#include "flowslam/version.hpp"
+
+FLOWSLAM_BEGIN_NAMESPACE
+
+/// The all-pairs correlation pyramid of RAFT (Teed & Deng, ECCV 2020, §3.2, `core/corr.py` `CorrBlock`) and
+/// DROID-SLAM (`modules/corr.py`).
+///
+/// **Volume.** For features f1 (D, H1, W1) and f2 (D, H2, W2), level 0 is
+///   C⁰[p, y, x] = scale · Σ_d f1[d, p] · f2[d, y, x],
+/// one row of H2 × W2 target values per source pixel p = y1·W1 + x1 (stored as an (H1·W1, H2, W2) tensor; one GEMM).
+/// RAFT uses scale = 1/√D, DROID 1/16 (it correlates f/4 with f/4).
+///
+/// **Pyramid.** Level ℓ = avg_pool2d(level ℓ−1, 2, stride 2) over the *target* dimensions only (floor sizes).
+///
+/// **Lookup and coordinate convention.** `coords` is (2, H1, W1): channel 0 is x (column), channel 1 is y (row) of
+/// each source pixel's current match in level-0 target pixels, with integer values at pixel centres (x = 0 is the
+/// centre of column 0; RAFT's `coords_grid`, i.e. `grid_sample` with align_corners = True). At level ℓ the query is
+/// coords / 2^ℓ — exactly RAFT's `centroid_lvl = coords / 2**i`, which treats pooled pixel j as sitting at 2^ℓ·j,
+/// not at its true centre 2^ℓ·j + (2^ℓ − 1)/2 (a quirk kept for weight compatibility). Around the query, the
+/// (2r+1)² offsets (dx, dy) ∈ [−r, r]² are sampled bilinearly, samples outside the target grid counting 0.
+/// Output channel ℓ·(2r+1)² + (dx + r)·(2r+1) + (dy + r): x-offset-major, as RAFT's `meshgrid(dy, dx)` stacking
+/// and DROID's `corr_index_forward` kernel both produce.
+template <class S>
+class CorrPyramid {
+ public:
+  /// DROID-SLAM's scale, (f1/4)·(f2/4).
+  static constexpr double kDroidScale = 1.0 / 16.0;
+  /// RAFT's scale for D-dimensional features.
+  [[nodiscard]] static double raft_scale(Index d) { return 1.0 / std::sqrt(static_cast<double>(d)); }
+
+  /// Builds (or rebuilds, reusing its memory when the sizes repeat) the pyramid of `num_levels` ≥ 1 levels.
+  void build(ConstTensorView3<S> f1, ConstTensorView3<S> f2, int num_levels, double scale, Workspace<S>& ws) {
+    if (f1.dimension(0) != f2.dimension(0))
+      throw Error("CorrPyramid: feature dimensions differ, " + shape_string(f1) + " vs " + shape_string(f2));
+    if (num_levels < 1) throw Error("CorrPyramid: num_levels must be ≥ 1");
+    const Index d = f1.dimension(0);
+    h1_ = f1.dimension(1);
+    w1_ = f1.dimension(2);
+    const Index n1 = h1_ * w1_;
+    Index h = f2.dimension(1);
+    Index w = f2.dimension(2);
+    for (int l = 1; l < num_levels; ++l) {
+      if (h / 2 < 1 || w / 2 < 1)
+        throw Error("CorrPyramid: a " + std::to_string(f2.dimension(1)) + "×" + std::to_string(f2.dimension(2)) +
+                    " target grid cannot be pooled " + std::to_string(num_levels - 1) + " times");
+      h /= 2;
+      w /= 2;
+    }
+    levels_.resize(static_cast<std::size_t>(num_levels));
+    ensure_shape(levels_[0], n1, f2.dimension(1), f2.dimension(2));
+    const Index n2 = f2.dimension(1) * f2.dimension(2);
+    S* c0 = levels_[0].data();
+    // C (n1 × n2) = scale · f1ᵀ f2; f1 (d × n1 row-major) is f1ᵀ column-major. Tasks: blocks of source pixels.
+    constexpr Index kRowsPerTask = 128;
+    parallel_for(ws.pool(), (n1 + kRowsPerTask - 1) / kRowsPerTask, [&](std::int64_t t, int slot) {
+      const Index r0 = t * kRowsPerTask;
+      const Index rows = std::min(kRowsPerTask, n1 - r0);
+      std::fill(c0 + r0 * n2, c0 + (r0 + rows) * n2, S(0));
+      detail::gemm_accumulate<Eigen::ColMajor, Eigen::RowMajor>(rows, n2, d, f1.data() + r0, n1, f2.data(), n2,
+                                                                c0 + r0 * n2, n2, static_cast<S>(scale), ws, slot);
+    });
+    for (int l = 1; l < num_levels; ++l) {
+      const Tensor3<S>& prev = levels_[static_cast<std::size_t>(l - 1)];
+      avg_pool2d(cview(prev), 2, 2, levels_[static_cast<std::size_t>(l)], ws.pool());
+    }
+  }
+
+  [[nodiscard]] int num_levels() const noexcept { return static_cast<int>(levels_.size()); }
+  /// Level ℓ as (H1·W1, H2/2^ℓ, W2/2^ℓ).
+  [[nodiscard]] const Tensor3<S>& level(int l) const { return levels_.at(static_cast<std::size_t>(l)); }
+  [[nodiscard]] Index source_height() const noexcept { return h1_; }
+  [[nodiscard]] Index source_width() const noexcept { return w1_; }
+  /// Channels of a lookup with radius r.
+  [[nodiscard]] Index lookup_channels(int radius) const noexcept {
+    return static_cast<Index>(num_levels()) * (2 * radius + 1) * (2 * radius + 1);
+  }
+
+  /// out (L·(2r+1)², H1, W1) = the bilinear window samples around `coords` (2, H1, W1) (see the class comment).
+  void lookup(ConstTensorView3<S> coords, int radius, Tensor3<S>& out, ThreadPool* pool = nullptr) const {
+    if (levels_.empty()) throw Error("CorrPyramid::lookup before build");
+    if (coords.dimension(0) != 2 || coords.dimension(1) != h1_ || coords.dimension(2) != w1_)
+      throw Error("CorrPyramid::lookup: coords " + shape_string(coords) + " must be (2, " + std::to_string(h1_) + ", " +
+                  std::to_string(w1_) + ")");
+    if (radius < 0) throw Error("CorrPyramid::lookup: negative radius");
+    const Index n1 = h1_ * w1_;
+    const Index side = 2 * radius + 1;
+    const Index win = side * side;
+    ensure_shape(out, lookup_channels(radius), h1_, w1_);
+    constexpr Index kPixelsPerTask = 256;
+    parallel_for(pool, (n1 + kPixelsPerTask - 1) / kPixelsPerTask, [&](std::int64_t t, int) {
+      const Index p1 = std::min(n1, (t + 1) * kPixelsPerTask);
+      for (Index p = t * kPixelsPerTask; p < p1; ++p) {
+        for (int l = 0; l < num_levels(); ++l) {
+          const Tensor3<S>& lv = levels_[static_cast<std::size_t>(l)];
+          const S inv = S(1) / static_cast<S>(Index{1} << l);
+          sample_window(lv.data() + p * lv.dimension(1) * lv.dimension(2), lv.dimension(1), lv.dimension(2),
+                        coords.data()[p] * inv, coords.data()[n1 + p] * inv, radius,
+                        out.data() + (static_cast<Index>(l) * win) * n1 + p, n1);
+        }
+      }
+    });
+  }
+
+ private:
+  /// The (2r+1)² bilinear samples of one target map `c` (h × w) around (x, y), written with stride `out_stride`
+  /// in x-offset-major order. Taps are combined as grid_sample does: nw, ne, sw, se.
+  static void sample_window(const S* c, Index h, Index w, S x, S y, int r, S* out, Index out_stride) {
+    const Index side = 2 * r + 1;
+    // Queries so far outside that every tap misses (or NaN) give zeros; clamping first keeps floor() in range.
+    const S lim_x = static_cast<S>(w + r + 1);
+    const S lim_y = static_cast<S>(h + r + 1);
+    const S lo = static_cast<S>(-(r + 2));
+    if (!(x > lo && x < lim_x && y > lo && y < lim_y)) {
+      for (Index k = 0; k < side * side; ++k) out[k * out_stride] = S(0);
+      return;
+    }
+    const S fx0 = std::floor(x);
+    const S fy0 = std::floor(y);
+    const S ax = x - fx0;
+    const S ay = y - fy0;
+    const auto x0 = static_cast<Index>(fx0);
+    const auto y0 = static_cast<Index>(fy0);
+    const S w_nw = (S(1) - ax) * (S(1) - ay);
+    const S w_ne = ax * (S(1) - ay);
+    const S w_sw = (S(1) - ax) * ay;
+    const S w_se = ax * ay;
+    const auto at = [&](Index yy, Index xx) { return (yy >= 0 && yy < h && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0); };
+    for (Index i = 0; i < side; ++i) {      // dx = i − r
+      const Index xx = x0 + i - r;
+      for (Index j = 0; j < side; ++j) {    // dy = j − r
+        const Index yy = y0 + j - r;
+        out[(i * side + j) * out_stride] =
+            w_nw * at(yy, xx) + w_ne * at(yy, xx + 1) + w_sw * at(yy + 1, xx) + w_se * at(yy + 1, xx + 1);
+      }
+    }
+  }
+
+  std::vector<Tensor3<S>> levels_;
+  Index h1_ = 0;
+  Index w1_ = 0;
+};
+
+FLOWSLAM_END_NAMESPACE
