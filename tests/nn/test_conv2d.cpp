@@ -189,9 +189,9 @@ TEST_CASE("Conv2d::load reads PyTorch-named weights and checks their shapes", "[
   Workspace<float> ws;
   conv.forward(cview(in), out, ws);
   CHECK(max_rel_diff(out, conv2d_naive(to_map(in), w, &b, 1, 1, 1, 1)) < kRelTol<float>);
-  CHECK_THROWS_WITH(Conv2d<float>::load(file, "block.conv", {4, 3, 5, 5}, {}),
+  CHECK_THROWS_WITH((Conv2d<float>::load(file, "block.conv", {4, 3, 5, 5}, {})),
                     Catch::Contains("conv.safetensors") && Catch::Contains("'block.conv.weight'") &&
                         Catch::Contains("[4, 3, 3, 3]") && Catch::Contains("expected [4, 3, 5, 5]"));
-  CHECK_THROWS_WITH(Conv2d<float>::load(file, "other", {4, 3, 3, 3}, {}), Catch::Contains("no tensor 'other.weight'"));
+  CHECK_THROWS_WITH((Conv2d<float>::load(file, "other", {4, 3, 3, 3}, {})), Catch::Contains("no tensor 'other.weight'"));
   std::filesystem::remove_all(dir);
 }

@@ -114,7 +114,7 @@ TEST_CASE("renderer output is bit-identical for 1 and 2 threads and across runs"
 
 TEST_CASE("GT flow: warping the next frame by the flow reproduces the current one (MAE < 2 gray levels)", "[sim][flow]") {
   // Static scenes, no noise, no blur (the issue's correctness check), at the suites' 640×480.
-  for (const char* name : {"easy_00", "easy_02", "hard_01", "hard_05", "indoor_45_medium"}) {
+  for (const char* name : {"easy_00", "easy_02", "easy_03", "hard_01", "hard_05", "indoor_45_medium"}) {
     INFO("sequence " << name);
     auto spec = simtest::clean(simtest::small(sim::sequence_spec(name), 640, 480, 512));
     sim::SequenceGenerator gen(spec);
@@ -132,7 +132,7 @@ TEST_CASE("GT flow: warping the next frame by the flow reproduces the current on
   }
 }
 
-TEST_CASE("GT flow between any two frames; forward-backward consistent; 0 and never NaN where invalid", "[sim][flow]") {
+TEST_CASE("GT flow between any two frames; forward-backward consistent, 0 and never NaN where invalid", "[sim][flow]") {
   auto spec = simtest::clean(simtest::small(sim::sequence_spec("easy_01"), 160, 120));
   sim::SequenceGenerator gen(spec);
   const sim::FlowGt f = gen.flow(30, 34), bwd = gen.flow(34, 30);

@@ -24,7 +24,7 @@ std::filesystem::path temp_dir(const std::string& name) {
 }
 }  // namespace
 
-TEST_CASE("suites: the names of the issue, rates, cameras, unique seeds; unknown names throw", "[sim][suite]") {
+TEST_CASE("suites: the names of the issue, rates, cameras, unique seeds, unknown names throw", "[sim][suite]") {
   const auto tl = sim::suite("tartan-like");
   const auto fl = sim::suite("fpv-like");
   REQUIRE(tl.size() == 15);
@@ -158,7 +158,7 @@ TEST_CASE("conditions: darkness + noise, abrupt illumination change, motion blur
   }
 }
 
-TEST_CASE("a sequence is its name plus its seed: bit-identical images; --frames keeps the prefix", "[sim][determinism]") {
+TEST_CASE("a sequence is its name plus its seed: bit-identical images, --frames keeps the prefix", "[sim][determinism]") {
   auto s = simtest::small(sim::sequence_spec("hard_00"), 96, 72, 64);
   sim::SequenceGenerator a(s);
   s.frames = 20;
@@ -224,7 +224,7 @@ TEST_CASE("TartanAir writer: files, shapes, NED poses read back by the io reader
   CHECK((up_world - Vec3d(0, -1, 0)).norm() < 1e-12);
 }
 
-TEST_CASE("flow statistics: exact percentiles and tail fractions; suites ordered by flow size", "[sim][stats]") {
+TEST_CASE("flow statistics: exact percentiles and tail fractions, suites ordered by flow size", "[sim][stats]") {
   sim::FlowStatsAccumulator acc;
   sim::FlowGt gt{cv::Mat(10, 100, CV_32FC2), cv::Mat(10, 100, CV_8U, cv::Scalar(1))};
   for (int v = 0; v < 10; ++v)
@@ -249,7 +249,7 @@ TEST_CASE("flow statistics: exact percentiles and tail fractions; suites ordered
   CHECK(hard < fpv);
 }
 
-TEST_CASE("training pairs: homography, layered and scene crops have correct flow; shards are written", "[sim][training]") {
+TEST_CASE("training pairs: homography, layered and scene crops have correct flow, shards are written", "[sim][training]") {
   sim::TrainingPairOptions o;
   o.crop_width = 96;
   o.crop_height = 64;

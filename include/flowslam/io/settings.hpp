@@ -438,6 +438,7 @@ inline std::string format_yaml_real(double v) {
 
   for (const std::string& key : keys.unused_keys()) {
     if (key.rfind("Viewer.", 0) == 0) continue;  // the viewer keys are accepted silently
+    if (key.rfind("Sim.", 0) == 0) continue;     // flowslam's generator records its parameters under Sim.*
     if (detail::is_known_unused_orbslam3_key(key)) {
       s.warnings.push_back(path.string() + ": key '" + key + "' is an ORB-SLAM3 key that flowslam's monocular "
                            "pipeline does not use; ignored");

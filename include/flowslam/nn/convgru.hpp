@@ -66,8 +66,10 @@ class ConvGru {
                                     Index kernel = 3) {
     const std::array<Index, 4> shape{hidden, hidden + input, kernel, kernel};
     const Conv2dOptions o{.stride = 1, .padding = static_cast<int>(kernel / 2)};
-    return ConvGru(Conv2d<S>::load(file, prefix + ".convz", shape, o), Conv2d<S>::load(file, prefix + ".convr", shape, o),
-                   Conv2d<S>::load(file, prefix + ".convq", shape, o));
+    const Conv2d<S> z = Conv2d<S>::load(file, prefix + ".convz", shape, o);  // in this order, so the first bad
+    const Conv2d<S> r = Conv2d<S>::load(file, prefix + ".convr", shape, o);  // tensor is the one reported
+    const Conv2d<S> q = Conv2d<S>::load(file, prefix + ".convq", shape, o);
+    return ConvGru(z, r, q);
   }
 
   [[nodiscard]] Index hidden_dim() const noexcept { return hidden_; }

@@ -2,6 +2,7 @@
 // flowslam/nn: tensor aliases, the memory layout every nn/ kernel uses, aligned buffers and the workspace.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <cstddef>
 #include <cstring>
@@ -15,6 +16,7 @@
 #include <unsupported/Eigen/CXX11/Tensor>
 
 #include "flowslam/core/error.hpp"
+#include "flowslam/nn/thread_pool.hpp"
 #include "flowslam/version.hpp"
 
 FLOWSLAM_BEGIN_NAMESPACE
@@ -139,8 +141,6 @@ class AlignedBuffer {
   std::size_t size_ = 0;
 };
 
-class ThreadPool;
-
 namespace detail {
 /// Packing buffers for one GEMM caller (see detail/gemm.hpp).
 template <class S>
@@ -165,7 +165,12 @@ template <class S>
 class Workspace {
  public:
   /// `pool` (optional, not owned) parallelises the kernels that take this workspace; null means one thread.
-  explicit Workspace(ThreadPool* pool = nullptr);
+  explicit Workspace(ThreadPool* pool = nullptr)
+      : pool_(pool),
+        slot_scratch_(static_cast<std::size_t>(pool != nullptr ? pool->size() : 1)),
+        gemm_scratch_(static_cast<std::size_t>(pool != nullptr ? pool->size() : 1)) {
+    arena_.reserve(64);  // the block list itself never reallocates in practice
+  }
 
   Workspace(const Workspace&) = delete;
   Workspace& operator=(const Workspace&) = delete;
@@ -239,19 +244,5 @@ class Workspace {
   std::size_t arena_offset_ = 0;
   std::atomic<std::size_t> allocations_{0};
 };
-
-FLOWSLAM_END_NAMESPACE
-
-#include "flowslam/nn/thread_pool.hpp"
-
-FLOWSLAM_BEGIN_NAMESPACE
-
-template <class S>
-Workspace<S>::Workspace(ThreadPool* pool)
-    : pool_(pool),
-      slot_scratch_(static_cast<std::size_t>(pool != nullptr ? pool->size() : 1)),
-      gemm_scratch_(static_cast<std::size_t>(pool != nullptr ? pool->size() : 1)) {
-  arena_.reserve(64);  // the block list itself never reallocates in practice
-}
 
 FLOWSLAM_END_NAMESPACE

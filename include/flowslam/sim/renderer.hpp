@@ -59,6 +59,11 @@ class Renderer {
   static constexpr int kTile = 16;
   /// Near clipping distance (m).
   static constexpr double kNear = 0.02;
+  /// Mip-level bias (levels): a mild low-pass standing in for the optics' blur. Box mip chains pass
+  /// some content near the pixel Nyquist frequency; without a bias, dense high-contrast textures
+  /// (foliage) seen at 5–10 m alias enough to break brightness constancy under bilinear warping
+  /// (measured GT warp MAE on easy_03, frames 20/61/100/150: 2.6–3.4 gray levels without, 1.4–1.8 with it).
+  static constexpr float kLodBias = 0.75f;
 
   Renderer(const Scene& scene, const CameraIntrinsics& K) : scene_(&scene), K_(K) {
     ntx_ = (K_.width + kTile - 1) / kTile;
@@ -260,7 +265,7 @@ class Renderer {
     const float dsx = t * (q.au - ud * q.an * k), drx = t * (q.av - vd * q.an * k);
     const float dsy = t * (q.bu - ud * q.bn * k), dry = t * (q.bv - vd * q.bn * k);
     const float foot2 = std::max(dsx * dsx + drx * drx, dsy * dsy + dry * dry) * q.inv_texel * q.inv_texel;
-    const float lod = 0.5f * fast_log2(std::max(foot2, 1e-12f));
+    const float lod = 0.5f * fast_log2(std::max(foot2, 1e-12f)) + kLodBias;
     const float albedo = q.gain * q.tex->sample(s * q.inv_texel + q.off_u, r * q.inv_texel + q.off_v, lod) + q.bias;
     float light = q.flat_light;
     if (q.lm != nullptr) {

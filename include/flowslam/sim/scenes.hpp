@@ -346,7 +346,7 @@ inline void build_open(BuiltScene& out, const SceneParams& p, Rng& rng, bool for
     if (undergrowth) {
       const double b = rng.uniform(0.3, 1.0);
       if (!far_enough(c, b * 1.45)) continue;
-      const int m = pal.material(TextureKind::foliage, 0.003, false, 0.7, 1.3);
+      const int m = pal.material(TextureKind::foliage, 0.006, false, 0.7, 1.3);
       sc.add_box(Vec3d(c.x(), c.y(), b * 0.9), Vec3d(b, b * rng.uniform(0.6, 1.4), b * 0.9), rng.uniform(0.0, 3.14), m);
     } else if (kind < 0.65) {
       if (!far_enough(c, canopy * 1.45)) continue;

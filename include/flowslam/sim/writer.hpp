@@ -50,7 +50,7 @@ struct WriteOptions {
 }
 
 /// Writes sequence.yaml: the camera in ORB-SLAM3 keys (io/settings.hpp write_settings) followed by the
-/// generator's parameters as `Sim.*` keys (readers of ORB-SLAM3 settings ignore them with a warning).
+/// generator's parameters as `Sim.*` keys (read_settings skips them silently, like the Viewer.* keys).
 inline void write_sequence_yaml(const std::filesystem::path& path, const SequenceGenerator& gen) {
   const SequenceSpec& s = gen.spec();
   write_settings(path, sequence_settings(s));

@@ -112,4 +112,28 @@ inline Vec2d nan_pixel() { return Vec2d::Constant(std::numeric_limits<double>::q
 
 }  // namespace detail
 
+namespace detail {
+/// K from the four intrinsics that both models store first in params(): fx fy cx cy.
+template <typename Params>
+[[nodiscard]] Mat3d intrinsic_matrix(const Params& p) {
+  Mat3d K = Mat3d::Identity();
+  K(0, 0) = p[0];
+  K(1, 1) = p[1];
+  K(0, 2) = p[2];
+  K(1, 2) = p[3];
+  return K;
+}
+/// The intrinsics after resizing the image by (sx, sy): fx, cx scale by sx and fy, cy by sy, as ORB-SLAM3's Settings
+/// does for Camera.newWidth / newHeight (ignoring cv::resize's half-pixel shift, as it does). Distortion acts on
+/// normalized coordinates and is unchanged.
+template <typename Params>
+[[nodiscard]] Params scale_intrinsics(Params p, double sx, double sy) {
+  p[0] *= sx;
+  p[1] *= sy;
+  p[2] *= sx;
+  p[3] *= sy;
+  return p;
+}
+}  // namespace detail
+
 FLOWSLAM_END_NAMESPACE

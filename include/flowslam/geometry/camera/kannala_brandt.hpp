@@ -69,23 +69,12 @@ class KannalaBrandt {
   /// Largest ray angle (rad) of the valid domain.
   [[nodiscard]] double max_theta() const { return theta_max_; }
 
-  [[nodiscard]] Mat3d K() const {
-    Mat3d K = Mat3d::Identity();
-    K(0, 0) = fx();
-    K(1, 1) = fy();
-    K(0, 2) = cx();
-    K(1, 2) = cy();
-    return K;
-  }
+  [[nodiscard]] Mat3d K() const { return detail::intrinsic_matrix(params_); }
 
   /// The same lens after resizing the image by (sx, sy); see PinholeRadtan::scaled (ORB-SLAM3 Settings).
   [[nodiscard]] KannalaBrandt scaled(double sx, double sy) const {
-    Params p = params_;
-    p[0] *= sx;
-    p[1] *= sy;
-    p[2] *= sx;
-    p[3] *= sy;
-    return {static_cast<int>(std::lround(width_ * sx)), static_cast<int>(std::lround(height_ * sy)), p};
+    return {static_cast<int>(std::lround(width_ * sx)), static_cast<int>(std::lround(height_ * sy)),
+            detail::scale_intrinsics(params_, sx, sy)};
   }
   [[nodiscard]] KannalaBrandt resized(int new_width, int new_height) const {
     KannalaBrandt c = scaled(static_cast<double>(new_width) / width_, static_cast<double>(new_height) / height_);

@@ -70,25 +70,14 @@ class PinholeRadtan {
   /// Largest normalized radius of the valid domain (+inf when the distortion is monotone everywhere).
   [[nodiscard]] double max_normalized_radius() const { return std::sqrt(r2_max_); }
 
-  [[nodiscard]] Mat3d K() const {
-    Mat3d K = Mat3d::Identity();
-    K(0, 0) = fx();
-    K(1, 1) = fy();
-    K(0, 2) = cx();
-    K(1, 2) = cy();
-    return K;
-  }
+  [[nodiscard]] Mat3d K() const { return detail::intrinsic_matrix(params_); }
 
   /// The same lens after resizing the image by (sx, sy): fx, cx scale by sx and fy, cy by sy, as ORB-SLAM3's
   /// Settings does for Camera.newWidth / newHeight (it ignores the half-pixel shift of cv::resize; so do we).
   /// The size is rounded to the nearest pixel. Distortion acts on normalized coordinates and is unchanged.
   [[nodiscard]] PinholeRadtan scaled(double sx, double sy) const {
-    Params p = params_;
-    p[0] *= sx;
-    p[1] *= sy;
-    p[2] *= sx;
-    p[3] *= sy;
-    return {static_cast<int>(std::lround(width_ * sx)), static_cast<int>(std::lround(height_ * sy)), p};
+    return {static_cast<int>(std::lround(width_ * sx)), static_cast<int>(std::lround(height_ * sy)),
+            detail::scale_intrinsics(params_, sx, sy)};
   }
   /// scaled() to an exact new image size (ORB-SLAM3: scale = newWidth / width, newHeight / height).
   [[nodiscard]] PinholeRadtan resized(int new_width, int new_height) const {

@@ -25,6 +25,15 @@ inline void avg_pool2d_raw(const S* in, Index c, Index h, Index w, int k, int s,
     for (Index ch = task * kChannelsPerTask; ch < c1; ++ch) {
       const S* src = in + ch * h * w;
       S* dst = out + ch * ho * wo;
+      if (k == 2 && s == 2) {  // the pyramid case; same summation order as the general loop, so same results
+        for (Index oy = 0; oy < ho; ++oy) {
+          const S* r0 = src + 2 * oy * w;
+          const S* r1 = r0 + w;
+          S* d = dst + oy * wo;
+          for (Index ox = 0; ox < wo; ++ox) d[ox] = (((r0[2 * ox] + r0[2 * ox + 1]) + r1[2 * ox]) + r1[2 * ox + 1]) / divisor;
+        }
+        continue;
+      }
       for (Index oy = 0; oy < ho; ++oy) {
         for (Index ox = 0; ox < wo; ++ox) {
           S sum = S(0);

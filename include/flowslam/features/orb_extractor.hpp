@@ -1,0 +1,329 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// flowslam/features: ORB-SLAM3's ORB extractor (FAST per cell, quadtree distribution, intensity-centroid
+// orientation, rBRIEF on the blurred level), ORB-SLAM3 v1.0 `ORBextractor.cc`, spec §2.1–2.3.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+
+#include "flowslam/core/error.hpp"
+#include "flowslam/features/concepts.hpp"
+#include "flowslam/features/descriptor.hpp"
+#include "flowslam/features/keypoint.hpp"
+#include "flowslam/features/pyramid.hpp"
+#include "flowslam/features/quadtree.hpp"
+#include "flowslam/version.hpp"
+
+FLOWSLAM_BEGIN_NAMESPACE
+
+namespace detail {
+
+/// ORB-SLAM3 `PATCH_SIZE` = 31: the described (and orientation) patch diameter at each level.
+inline constexpr int kOrbPatchSize = 31;
+/// ORB-SLAM3 `HALF_PATCH_SIZE` = 15: the radius of the intensity-centroid disc.
+inline constexpr int kOrbHalfPatch = kOrbPatchSize / 2;
+static_assert(kOrbPatchSize % 2 == 1, "the patch must be odd so that it has a centre pixel");
+
+/// Half-widths of the rows of the radius-15 disc: row v (|v| ≤ 15) spans u ∈ [−e[v], e[v]] (ORB-SLAM3 `umax`).
+///
+/// Rows below the 45° diagonal (v < ceil(15·√2/2) = 11) take round(√(15² − v²)); the rows above it are their
+/// mirror image across the diagonal, e[v] = max{u < 11 : e[u] ≥ v}, so that the disc is exactly symmetric
+/// under x ↔ y and a 90° rotation of the image rotates the centroid by exactly 90° (Rublee et al. 2011, §3.2;
+/// spec §2.3 "forced to be symmetric").
+[[nodiscard]] inline const std::array<int, kOrbHalfPatch + 1>& disc_row_extents() {
+  static const std::array<int, kOrbHalfPatch + 1> extents = [] {
+    std::array<int, kOrbHalfPatch + 1> e{};
+    const int r = kOrbHalfPatch;
+    const int v_diag = static_cast<int>(std::ceil(r * std::sqrt(2.0) / 2.0));
+    for (int v = 0; v < v_diag; ++v) {
+      e[static_cast<std::size_t>(v)] = static_cast<int>(std::lround(std::sqrt(double(r * r - v * v))));
+    }
+    for (int v = v_diag; v <= r; ++v) {
+      int u_max = 0;
+      for (int u = 0; u < v_diag; ++u) {
+        if (e[static_cast<std::size_t>(u)] >= v) u_max = u;
+      }
+      e[static_cast<std::size_t>(v)] = u_max;
+    }
+    return e;
+  }();
+  return extents;
+}
+
+/// Intensity-centroid orientation (Rosin 1999; Rublee et al. 2011, §3.2) of the disc of radius 15 around pixel
+/// (x, y) of `img`: θ = atan2(m01, m10) in degrees, [0, 360), with m_pq = Σ u^p v^q I(x+u, y+v) over the disc.
+/// Uses cv::fastAtan2 (±0.3°) as ORB-SLAM3 and OpenCV's ORB do. Reads up to 15 px around (x, y).
+[[nodiscard]] inline float intensity_centroid_angle(const cv::Mat& img, int x, int y) {
+  const auto& ext = disc_row_extents();
+  const std::uint8_t* c = img.ptr<std::uint8_t>(y) + x;
+  const std::ptrdiff_t step = static_cast<std::ptrdiff_t>(img.step1());
+  int m10 = 0, m01 = 0;
+  for (int u = -kOrbHalfPatch; u <= kOrbHalfPatch; ++u) m10 += u * c[u];
+  for (int v = 1; v <= kOrbHalfPatch; ++v) {
+    // Rows +v and −v together: their difference feeds m01, their sum m10.
+    const std::uint8_t* below = c + v * step;
+    const std::uint8_t* above = c - v * step;
+    const int d = ext[static_cast<std::size_t>(v)];
+    int diff = 0;
+    for (int u = -d; u <= d; ++u) {
+      diff += below[u] - above[u];
+      m10 += u * (below[u] + above[u]);
+    }
+    m01 += v * diff;
+  }
+  return cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10));
+}
+
+}  // namespace detail
+
+/// The `ORBextractor.*` settings (field names as io/settings.hpp's `OrbExtractorSettings`).
+struct OrbExtractorConfig {
+  int n_features = 1000;      ///< `ORBextractor.nFeatures`: the total budget over all levels
+  double scale_factor = 1.2;  ///< `ORBextractor.scaleFactor`: s(l+1)/s(l), > 1
+  int n_levels = 8;           ///< `ORBextractor.nLevels`
+  int ini_th_fast = 20;       ///< `ORBextractor.iniThFAST`: FAST threshold tried first in each cell
+  int min_th_fast = 7;        ///< `ORBextractor.minThFAST`: fallback where a cell has no corner at ini_th_fast
+
+  /// The flow variants' extractor (paper §III; DESIGN.md): FAST corners at the original resolution only,
+  /// with the same budget, cells, quadtree distribution, orientation and ORB descriptors.
+  [[nodiscard]] static OrbExtractorConfig original_resolution_only(int n_features = 1000) {
+    OrbExtractorConfig c;
+    c.n_features = n_features;
+    c.n_levels = 1;
+    return c;
+  }
+  /// From any settings struct with the same five field names (io/settings.hpp's `OrbExtractorSettings`).
+  template <typename Settings>
+    requires requires(const Settings& s) {
+      s.n_features;
+      s.scale_factor;
+      s.n_levels;
+      s.ini_th_fast;
+      s.min_th_fast;
+    }
+  [[nodiscard]] static OrbExtractorConfig from(const Settings& s) {
+    OrbExtractorConfig c;
+    c.n_features = s.n_features;
+    c.scale_factor = s.scale_factor;
+    c.n_levels = s.n_levels;
+    c.ini_th_fast = s.ini_th_fast;
+    c.min_th_fast = s.min_th_fast;
+    return c;
+  }
+  friend bool operator==(const OrbExtractorConfig&, const OrbExtractorConfig&) = default;
+};
+
+/// ORB-SLAM3's ORB extractor.
+///
+/// Per frame (spec §2.1–2.3, numbers of ORB-SLAM3 v1.0's example settings):
+/// 1. An `ImagePyramid` of `n_levels` (8) levels, s(l) = 1.2^l, each with a 19-px reflect-101 border.
+/// 2. Per level, FAST-9/16 with non-maximum suppression in square cells of nominal size 35 px over the area
+///    [16, cols−16] × [16, rows−16] (16 = EDGE_THRESHOLD − 3); each cell window reaches 6 px into its
+///    neighbours so that FAST's 3-px ring fits; threshold `ini_th_fast` (20), and `min_th_fast` (7) in cells
+///    where that finds nothing. Detected corners lie in [19, cols−19) × [19, rows−19).
+/// 3. Per level, `distribute_quadtree` keeps about the level's budget (`features_per_level()`, a geometric
+///    series of ratio 1/1.2: 217, 181, 151, 126, 105, 87, 73, 60 for 1000 features).
+/// 4. Orientation: `detail::intensity_centroid_angle` on the unblurred level.
+/// 5. Descriptors: 256-test rBRIEF on the level blurred by a 7×7 Gaussian, σ = 2 (reflect-101), the pattern
+///    rotated by the keypoint angle. These are computed by `cv::ORB::compute` on our keypoints (octave, angle
+///    and level-0 position set), rather than by a re-typed copy of OpenCV's learned 256-pair pattern: OpenCV 4's
+///    ORB rebuilds exactly our pyramid from the same image (same level sizes, bilinear INTER_LINEAR_EXACT from
+///    the previous level, reflect-101 border), maps our level-0 positions back by the same float s(l), and
+///    blurs each level with GaussianBlur 7×7 σ 2 before sampling, which is ORB-SLAM3's procedure. The
+///    descriptors are therefore bit-compatible with ORB-SLAM3's (and with vocabularies trained on them, such as
+///    `ORBvoc.txt`). tests/features checks that the descriptors of level-l keypoints equal those computed
+///    directly on our level-l image. Keypoints lie ≥ 19 px (level pixels) inside the image, so
+///    `cv::ORB::compute`'s border filter (edge threshold 19) never drops one; `extract` asserts it.
+/// 6. Positions are scaled to level 0 (x·s(l)); `size` = 31·s(l), `octave` = l, `response` = FAST score.
+///
+/// Keypoints come out level by level. The extractor is deterministic (same image → bit-identical output) and
+/// not thread-safe (it reuses its pyramid buffers); use one per thread.
+class OrbExtractor {
+ public:
+  using Config = OrbExtractorConfig;
+
+  /// ORB-SLAM3 `EDGE_THRESHOLD`.
+  static constexpr int kEdgeThreshold = ImagePyramid::kEdgeThreshold;
+  /// ORB-SLAM3 `PATCH_SIZE`.
+  static constexpr int kPatchSize = detail::kOrbPatchSize;
+  /// Nominal FAST cell size W = 35 px (ORB-SLAM3 `ComputeKeyPointsOctTree`).
+  static constexpr int kCellSize = 35;
+  /// How far a cell window reaches into the next cell (6 px: FAST's 3-px ring on both sides).
+  static constexpr int kCellOverlap = 6;
+
+  explicit OrbExtractor(const Config& cfg = Config{}) : cfg_(cfg) {
+    if (cfg.n_features < 0) throw Error("OrbExtractor: n_features must be >= 0, got " + std::to_string(cfg.n_features));
+    if (cfg.n_levels < 1 || cfg.n_levels > 32) {
+      throw Error("OrbExtractor: n_levels must be in [1, 32], got " + std::to_string(cfg.n_levels));
+    }
+    if (!(cfg.scale_factor > 1.0) || !std::isfinite(cfg.scale_factor)) {
+      throw Error("OrbExtractor: scale_factor must be a finite number > 1, got " + std::to_string(cfg.scale_factor));
+    }
+    if (cfg.ini_th_fast < 1 || cfg.ini_th_fast > 255 || cfg.min_th_fast < 1 || cfg.min_th_fast > cfg.ini_th_fast) {
+      throw Error("OrbExtractor: need 1 <= min_th_fast <= ini_th_fast <= 255, got ini_th_fast " +
+                  std::to_string(cfg.ini_th_fast) + ", min_th_fast " + std::to_string(cfg.min_th_fast));
+    }
+    const auto n = static_cast<std::size_t>(cfg.n_levels);
+    scale_.resize(n);
+    inv_scale_.resize(n);
+    sigma2_.resize(n);
+    inv_sigma2_.resize(n);
+    level_scale_f_.resize(n);
+    for (std::size_t l = 0; l < n; ++l) {
+      const int li = static_cast<int>(l);
+      level_scale_f_[l] = pyramid_level_scale(cfg.scale_factor, li);
+      scale_[l] = std::pow(cfg.scale_factor, static_cast<double>(li));
+      inv_scale_[l] = 1.0 / scale_[l];
+      sigma2_[l] = scale_[l] * scale_[l];  // ORB-SLAM3 mvLevelSigma2 = s(l)² (spec conventions)
+      inv_sigma2_[l] = 1.0 / sigma2_[l];
+    }
+    features_per_level_ = level_budgets(cfg.n_features, cfg.scale_factor, cfg.n_levels);
+    // Only the descriptor path of this cv::ORB is used: scale factor, edge threshold 19 (its border filter),
+    // patch 31 (selects the learned 256-pair rBRIEF pattern) and WTA_K = 2 (one bit per pair) matter.
+    orb_ = cv::ORB::create(std::max(1, cfg.n_features), static_cast<float>(cfg.scale_factor), cfg.n_levels,
+                           kEdgeThreshold, 0, 2, cv::ORB::HARRIS_SCORE, kPatchSize, cfg.ini_th_fast);
+  }
+
+  /// Detects and describes the ORB features of `gray` (CV_8UC1). Throws flowslam::Error on any other image.
+  [[nodiscard]] Features extract(const cv::Mat& gray) {
+    if (gray.empty() || gray.type() != CV_8UC1) {
+      throw Error("OrbExtractor::extract: expected a non-empty 8-bit single-channel (CV_8UC1) image, got " +
+                  std::to_string(gray.cols) + "x" + std::to_string(gray.rows) + " of type " +
+                  std::to_string(gray.type()));
+    }
+    pyramid_.build(gray, cfg_.n_levels, cfg_.scale_factor);
+
+    Features out;
+    out.keypoints.reserve(static_cast<std::size_t>(cfg_.n_features) + 4 * static_cast<std::size_t>(cfg_.n_levels));
+    for (int l = 0; l < pyramid_.n_levels(); ++l) detect_level(l, out.keypoints);
+    if (out.keypoints.empty()) return out;
+
+    // Descriptors (see the class comment for why cv::ORB::compute). The keypoints are sorted by level, so
+    // cv::ORB keeps their order.
+    cv_keypoints_.clear();
+    for (const auto& kp : out.keypoints) cv_keypoints_.push_back(to_cv_keypoint(kp));
+    orb_->compute(gray, cv_keypoints_, descriptor_mat_);
+    FLOWSLAM_ASSERT(cv_keypoints_.size() == out.keypoints.size() &&
+                        static_cast<std::size_t>(descriptor_mat_.rows) == out.keypoints.size(),
+                    "cv::ORB::compute dropped keypoints: they must lie >= 19 px inside the image");
+    out.descriptors = descriptors_from_mat(descriptor_mat_);
+    return out;
+  }
+
+  [[nodiscard]] const Config& config() const noexcept { return cfg_; }
+  [[nodiscard]] int n_levels() const noexcept { return cfg_.n_levels; }
+  /// s(l) = scale_factor^l (ORB-SLAM3 `mvScaleFactor`).
+  [[nodiscard]] double scale_factor(int level) const { return scale_.at(static_cast<std::size_t>(level)); }
+  /// 1 / s(l) (ORB-SLAM3 `mvInvScaleFactor`).
+  [[nodiscard]] double inv_scale_factor(int level) const { return inv_scale_.at(static_cast<std::size_t>(level)); }
+  /// σ²(l) = s(l)² (ORB-SLAM3 `mvLevelSigma2`): the information of a level-l observation is I₂ / σ²(l).
+  [[nodiscard]] double sigma2(int level) const { return sigma2_.at(static_cast<std::size_t>(level)); }
+  /// 1 / σ²(l) = 1/1.44^l (ORB-SLAM3 `mvInvLevelSigma2`).
+  [[nodiscard]] double inv_sigma2(int level) const { return inv_sigma2_.at(static_cast<std::size_t>(level)); }
+  [[nodiscard]] const std::vector<double>& scale_factors() const noexcept { return scale_; }
+  [[nodiscard]] const std::vector<double>& inv_scale_factors() const noexcept { return inv_scale_; }
+  [[nodiscard]] const std::vector<double>& level_sigma2() const noexcept { return sigma2_; }
+  [[nodiscard]] const std::vector<double>& inv_level_sigma2() const noexcept { return inv_sigma2_; }
+  /// The per-level feature budgets (ORB-SLAM3 `mnFeaturesPerLevel`); they sum to n_features.
+  [[nodiscard]] const std::vector<int>& features_per_level() const noexcept { return features_per_level_; }
+  /// The pyramid of the last extracted image (views that the next `extract` overwrites).
+  [[nodiscard]] const ImagePyramid& pyramid() const noexcept { return pyramid_; }
+
+  /// ORB-SLAM3's per-level budgets: level 0 gets N·(1 − 1/s)/(1 − (1/s)^L), each next level the previous
+  /// (unrounded) value / s, every level rounded, and the last level whatever remains (spec §2.1). Computed in
+  /// float as ORB-SLAM3 does, so that rounding ties fall the same way.
+  [[nodiscard]] static std::vector<int> level_budgets(int n_features, double scale_factor, int n_levels) {
+    std::vector<int> budget(static_cast<std::size_t>(std::max(n_levels, 0)), 0);
+    if (n_levels <= 0) return budget;
+    const float factor = 1.0f / static_cast<float>(scale_factor);
+    float per_scale = static_cast<float>(n_features) * (1.0f - factor) /
+                      (1.0f - static_cast<float>(std::pow(static_cast<double>(factor), static_cast<double>(n_levels))));
+    int sum = 0;
+    for (int l = 0; l + 1 < n_levels; ++l) {
+      budget[static_cast<std::size_t>(l)] = cvRound(per_scale);
+      sum += budget[static_cast<std::size_t>(l)];
+      per_scale *= factor;
+    }
+    budget.back() = std::max(n_features - sum, 0);
+    return budget;
+  }
+
+ private:
+  /// FAST per cell, quadtree, orientation for level `l`; appends level-0 keypoints to `out`.
+  void detect_level(int l, std::vector<Keypoint>& out) {
+    const cv::Mat& img = pyramid_.level(l);
+    const int min_b = kEdgeThreshold - 3;  // 16: FAST needs 3 px, so corners start at 19
+    const int max_bx = img.cols - kEdgeThreshold + 3;
+    const int max_by = img.rows - kEdgeThreshold + 3;
+    const int width = max_bx - min_b;
+    const int height = max_by - min_b;
+    const int budget = features_per_level_[static_cast<std::size_t>(l)];
+    if (width <= 2 * 3 || height <= 2 * 3 || budget <= 0) return;
+
+    // ORB-SLAM3: nCols = floor(width / W), cell width ceil(width / nCols) (at least one cell here).
+    const int n_cols = std::max(1, width / kCellSize);
+    const int n_rows = std::max(1, height / kCellSize);
+    const int w_cell = static_cast<int>(std::ceil(static_cast<float>(width) / static_cast<float>(n_cols)));
+    const int h_cell = static_cast<int>(std::ceil(static_cast<float>(height) / static_cast<float>(n_rows)));
+
+    candidates_.clear();
+    for (int i = 0; i < n_rows; ++i) {
+      const int ini_y = min_b + i * h_cell;
+      if (ini_y >= max_by - 3) continue;  // ORB-SLAM3's guards (only bite on tiny levels)
+      const int max_y = std::min(ini_y + h_cell + kCellOverlap, max_by);
+      for (int j = 0; j < n_cols; ++j) {
+        const int ini_x = min_b + j * w_cell;
+        if (ini_x >= max_bx - 6) continue;
+        const int max_x = std::min(ini_x + w_cell + kCellOverlap, max_bx);
+        const cv::Mat cell = img(cv::Range(ini_y, max_y), cv::Range(ini_x, max_x));
+        cv::FAST(cell, cell_keypoints_, cfg_.ini_th_fast, true);
+        if (cell_keypoints_.empty()) cv::FAST(cell, cell_keypoints_, cfg_.min_th_fast, true);
+        for (auto kp : cell_keypoints_) {
+          // Cell → area coordinates (origin at (16, 16) of the level).
+          kp.pt.x += static_cast<float>(j * w_cell);
+          kp.pt.y += static_cast<float>(i * h_cell);
+          candidates_.push_back(kp);
+        }
+      }
+    }
+
+    const std::vector<std::size_t> kept = distribute_quadtree(candidates_, width, height, budget);
+    const float s = level_scale_f_[static_cast<std::size_t>(l)];
+    const float size = static_cast<float>(kPatchSize) * s;
+    for (const std::size_t k : kept) {
+      const cv::KeyPoint& c = candidates_[k];
+      const int x = cvRound(c.pt.x) + min_b;  // level pixels
+      const int y = cvRound(c.pt.y) + min_b;
+      Keypoint kp;
+      kp.angle = detail::intensity_centroid_angle(img, x, y);
+      kp.response = c.response;
+      kp.size = size;
+      kp.octave = l;
+      kp.pt = Vec2f(static_cast<float>(x) * s, static_cast<float>(y) * s);
+      out.push_back(kp);
+    }
+  }
+
+  Config cfg_;
+  std::vector<double> scale_, inv_scale_, sigma2_, inv_sigma2_;
+  std::vector<float> level_scale_f_;  // s(l) as float: the pixel-coordinate maps shared with cv::ORB
+  std::vector<int> features_per_level_;
+  cv::Ptr<cv::ORB> orb_;  // stateless for compute(): sharing it between copies is safe
+  // Per-frame buffers, reused.
+  ImagePyramid pyramid_;
+  std::vector<cv::KeyPoint> candidates_, cell_keypoints_, cv_keypoints_;
+  cv::Mat descriptor_mat_;
+};
+
+static_assert(FeatureExtractor<OrbExtractor>);
+
+FLOWSLAM_END_NAMESPACE
