@@ -1,15 +1,17 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// flowslam_demo_eval: the evaluation half of a monocular SLAM study, end to end on generated data.
+// flowslam_demo_eval: the evaluation half of a monocular SLAM study, end to end on the built-in synthetic sequence.
 //
 // The problem. A monocular system returns its trajectory in its own world frame and at an unknown scale, at its own
 // frame times, with drift, and sometimes with gaps where tracking was lost. Scoring it the way the paper does
 // (Cioffi & Scaramuzza, §IV: ATE after a 7-DoF Umeyama alignment, rpg_trajectory_evaluation's protocol) needs the
 // association of time stamps, the Sim(3) alignment, the absolute and relative errors, and the coverage.
 //
-// What this program does. It generates a 60 s hand-held-like ground truth at 200 Hz (EuRoC's GT rate), and a
-// monocular-like estimate at 20 Hz: another world frame, scale 0.42, a slow scale and heading drift, 2 ms time-stamp
-// jitter and a 4 s tracking gap. It writes both as TUM files, evaluates them exactly as flowslam_eval does, prints the
-// table, and writes report.json and trajectory.png into --out (default out/demo_eval).
+// What this program does. It renders the first 120 frames of the generator's `easy_00` sequence (hospital-like
+// corridors, TartanAir layout: images, depth, NED poses, sequence.yaml) into --out (default out/demo_eval), reads it
+// back with the TartanAir dataset reader, and builds a monocular-like estimate from the ground truth it read: another
+// world frame, scale 0.42, a slow scale and heading drift, noise, and a 2 s tracking gap. It writes both as TUM files,
+// evaluates them exactly as `flowslam_eval groundtruth.txt estimate.txt` does, prints the table, and writes
+// report.json and trajectory.png. (The estimate becomes the SLAM pipeline's output once the presets exist.)
 //
 // What to look at. The recovered scale (≈ 1/0.42 = 2.38), the ATE_T in GT metres, the coverage below 100 % because
 // of the gap, and the picture: the aligned estimate drifts away from the ground truth at both ends.
@@ -17,33 +19,22 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <numbers>
 #include <random>
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "flowslam/eval/evaluate.hpp"
+#include "flowslam/io/dataset/open_dataset.hpp"
 #include "flowslam/io/trajectory.hpp"
+#include "flowslam/sim/sim.hpp"
 #include "flowslam/viz/trajectory_plot.hpp"
 
 namespace {
 
 using namespace flowslam;
 
-constexpr double kDuration = 60.0;            // s
-constexpr TimestampNs kGtPeriod = 5'000'000;  // 200 Hz
-constexpr TimestampNs kEstPeriod = 50'000'000;  // 20 Hz
-constexpr TimestampNs kT0 = 1'403'636'580'013'555'456;
-
-/// A hand-held walk around a room: a rounded rectangle with bobbing height, looking along the path.
-SE3d ground_truth_at(double t) {
-  const double a = 2.0 * std::numbers::pi * t / kDuration;
-  const Vec3d p(4.0 * std::cos(a) + 0.6 * std::cos(3.0 * a), 2.5 * std::sin(a), 1.5 + 0.05 * std::sin(9.0 * a));
-  const double yaw = a + std::numbers::pi / 2.0 + 0.15 * std::sin(5.0 * a);
-  const SO3d R = SO3d::exp(Vec3d(0, 0, yaw)) * SO3d::exp(Vec3d(0.05 * std::sin(7.0 * a), 0.04 * std::cos(4.0 * a), 0));
-  return SE3d(R, p);
-}
+constexpr int kFrames = 120;
 
 }  // namespace
 
@@ -58,50 +49,63 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  std::filesystem::create_directories(out);
+  const std::filesystem::path sequence_dir = out / "easy_00";
+  std::filesystem::create_directories(sequence_dir);
 
-  // Ground truth: 200 Hz.
+  // 1. Render the built-in synthetic sequence (bit-identical for its name and seed).
+  sim::SequenceSpec spec = sim::sequence_spec("easy_00");
+  spec.frames = kFrames;
+  sim::SequenceGenerator generator(spec);
+  sim::WriteOptions write_options;
+  write_options.progress = [](int done, int total) {
+    if (done == total || done % 20 == 0) std::fprintf(stderr, "\rrendering easy_00: %d/%d frames", done, total);
+    if (done == total) std::fputc('\n', stderr);
+  };
+  sim::write_sequence(generator, sequence_dir, write_options);
+
+  // 2. Read it back as any TartanAir sequence: GT poses converted from NED to the optical frame.
+  const AnyDataset dataset = open_dataset(sequence_dir, "tartanair");
   Trajectory gt;
-  for (TimestampNs t = 0; t <= static_cast<TimestampNs>(kDuration * 1e9); t += kGtPeriod) {
-    gt.stamps_ns.push_back(kT0 + t);
-    gt.poses.push_back(ground_truth_at(static_cast<double>(t) * 1e-9));
+  for (const FrameRecord& f : dataset.frames()) {
+    if (!f.T_world_cam) continue;
+    gt.stamps_ns.push_back(f.t_ns);
+    gt.poses.push_back(*f.T_world_cam);
   }
 
-  // Estimate: S_est_gt maps GT into the estimator's own frame and scale; drift grows with time.
+  // 3. A monocular-like estimate: S_est_gt maps GT into the estimator's own frame and scale; drift grows with time.
   std::mt19937 rng(2024);
-  std::uniform_int_distribution<TimestampNs> jitter(-2'000'000, 2'000'000);
-  std::normal_distribution<double> noise(0.0, 0.004);
+  std::normal_distribution<double> noise(0.0, 0.01);
   const Sim3d S_est_gt(0.42, SO3d::exp(Vec3d(0.4, -0.3, 2.1)), Vec3d(3.0, -1.0, 0.5));
+  const Vec3d p0 = gt.poses.front().translation();
+  const double duration = 1e-9 * static_cast<double>(gt.stamps_ns.back() - gt.stamps_ns.front());
   Trajectory est;
-  for (TimestampNs t = 0; t <= static_cast<TimestampNs>(kDuration * 1e9); t += kEstPeriod) {
-    const double ts = static_cast<double>(t) * 1e-9;
-    if (ts > 31.0 && ts < 35.0) continue;  // tracking lost for 4 s
-    const SE3d T = ground_truth_at(ts);
-    // Drift: 0.4 %/10 s scale growth and 0.3°/10 s heading drift about the gravity axis, centred on the start.
-    const double scale_drift = 1.0 + 0.0004 * ts;
-    const SO3d heading = SO3d::exp(Vec3d(0, 0, 0.0005 * ts));
-    const Vec3d p_drift = heading * (scale_drift * (T.translation() - gt.poses.front().translation())) +
-                          gt.poses.front().translation() + Vec3d(noise(rng), noise(rng), noise(rng));
-    est.stamps_ns.push_back(kT0 + t + jitter(rng));
-    est.poses.emplace_back(S_est_gt.so3() * heading * T.so3(), S_est_gt * p_drift);
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    const double ts = 1e-9 * static_cast<double>(gt.stamps_ns[i] - gt.stamps_ns.front());
+    if (ts > 0.55 * duration && ts < 0.55 * duration + 2.0) continue;  // tracking lost for 2 s
+    // 2 %/10 s scale growth and 1°/10 s heading drift about the camera's vertical (optical y) axis.
+    const double scale_drift = 1.0 + 0.002 * ts;
+    const SO3d heading = SO3d::exp(Vec3d(0, 0.0017 * ts, 0));
+    const Vec3d p = heading * (scale_drift * (gt.poses[i].translation() - p0)) + p0 +
+                    Vec3d(noise(rng), noise(rng), noise(rng));
+    est.stamps_ns.push_back(gt.stamps_ns[i]);
+    est.poses.emplace_back(S_est_gt.so3() * heading * gt.poses[i].so3(), S_est_gt * p);
   }
-
   write_trajectory(out / "groundtruth.txt", gt, TrajectoryFormat::tum);
   write_trajectory(out / "estimate.txt", est, TrajectoryFormat::tum);
 
-  // Read them back and evaluate exactly as `flowslam_eval groundtruth.txt estimate.txt` does.
+  // 4. Read the files back and evaluate exactly as `flowslam_eval groundtruth.txt estimate.txt` does.
   const Trajectory gt_file = read_trajectory(out / "groundtruth.txt", TrajectoryFormat::tum);
   const Trajectory est_file = read_trajectory(out / "estimate.txt", TrajectoryFormat::tum);
   const EvaluationReport report = evaluate_trajectory(gt_file, est_file, EvaluationConfig{});
-  std::printf("flowslam evaluation demo: %zu GT poses (200 Hz), %zu estimated poses (20 Hz, 4 s gap)\n\n",
-              gt_file.size(), est_file.size());
+  std::printf("flowslam evaluation demo on the synthetic sequence easy_00: %zu GT poses (%.0f Hz), %zu estimated\n\n",
+              gt_file.size(), spec.fps, est_file.size());
   std::fputs(to_table(report).c_str(), stdout);
   std::printf("\nrecovered scale %.4f (true 1/0.42 = %.4f)\n", report.scale, 1.0 / 0.42);
 
   std::ofstream(out / "report.json") << to_json(report);
   TrajectoryPlotOptions plot;
-  plot.title = "flowslam evaluation demo: monocular-like estimate, Sim(3)-aligned";
+  plot.title = "flowslam demo: easy_00, monocular-like estimate, Sim(3)-aligned";
   cv::imwrite((out / "trajectory.png").string(), plot_trajectories(report, plot));
-  std::printf("wrote %s/{groundtruth.txt, estimate.txt, report.json, trajectory.png}\n", out.string().c_str());
+  std::printf("wrote %s/{easy_00/, groundtruth.txt, estimate.txt, report.json, trajectory.png}\n", out.string().c_str());
   return std::abs(report.scale * 0.42 - 1.0) < 0.05 ? 0 : 1;
 }

@@ -125,28 +125,35 @@ struct OrbExtractorConfig {
 /// ORB-SLAM3's ORB extractor.
 ///
 /// Per frame (spec §2.1–2.3, numbers of ORB-SLAM3 v1.0's example settings):
-/// 1. An `ImagePyramid` of `n_levels` (8) levels, s(l) = 1.2^l, each with a 19-px reflect-101 border.
-/// 2. Per level, FAST-9/16 with non-maximum suppression in square cells of nominal size 35 px over the area
-///    [16, cols−16] × [16, rows−16] (16 = EDGE_THRESHOLD − 3); each cell window reaches 6 px into its
-///    neighbours so that FAST's 3-px ring fits; threshold `ini_th_fast` (20), and `min_th_fast` (7) in cells
-///    where that finds nothing. Detected corners lie in [19, cols−19) × [19, rows−19).
-/// 3. Per level, `distribute_quadtree` keeps about the level's budget (`features_per_level()`, a geometric
-///    series of ratio 1/1.2: 217, 181, 151, 126, 105, 87, 73, 60 for 1000 features).
+/// 1. An `ImagePyramid` of `n_levels` (8) levels, s(l) = 1.2^l, each resized bilinearly from the previous one
+///    and padded by a 19-px reflect-101 border (EDGE_THRESHOLD).
+/// 2. Per level, FAST-9/16 (cv::FAST) with non-maximum suppression in square cells of nominal size W = 35 px
+///    over the area [16, cols−16] × [16, rows−16] (16 = EDGE_THRESHOLD − 3); each cell window reaches 6 px
+///    into its neighbours so that FAST's 3-px ring fits, which makes the cells' detection interiors tile the
+///    area; threshold `ini_th_fast` (20), and `min_th_fast` (7) in cells where that finds nothing. Corners lie
+///    in [19, cols−19) × [19, rows−19).
+/// 3. Per level, `distribute_quadtree` keeps about the level's budget (`features_per_level()`: a geometric
+///    series of ratio 1/s, 217, 181, 151, 126, 105, 87, 73, 60 for 1000 features).
 /// 4. Orientation: `detail::intensity_centroid_angle` on the unblurred level.
-/// 5. Descriptors: 256-test rBRIEF on the level blurred by a 7×7 Gaussian, σ = 2 (reflect-101), the pattern
-///    rotated by the keypoint angle. These are computed by `cv::ORB::compute` on our keypoints (octave, angle
-///    and level-0 position set), rather than by a re-typed copy of OpenCV's learned 256-pair pattern: OpenCV 4's
-///    ORB rebuilds exactly our pyramid from the same image (same level sizes, bilinear INTER_LINEAR_EXACT from
-///    the previous level, reflect-101 border), maps our level-0 positions back by the same float s(l), and
-///    blurs each level with GaussianBlur 7×7 σ 2 before sampling, which is ORB-SLAM3's procedure. The
-///    descriptors are therefore bit-compatible with ORB-SLAM3's (and with vocabularies trained on them, such as
-///    `ORBvoc.txt`). tests/features checks that the descriptors of level-l keypoints equal those computed
-///    directly on our level-l image. Keypoints lie ≥ 19 px (level pixels) inside the image, so
-///    `cv::ORB::compute`'s border filter (edge threshold 19) never drops one; `extract` asserts it.
+/// 5. Descriptors: rBRIEF, 256 tests, on the level blurred by a 7×7 Gaussian, σ = 2, reflect-101 border, the
+///    test pattern rotated by the keypoint angle. They are computed by `cv::ORB::compute` rather than by a
+///    re-typed copy of the learned 256-pair pattern (`bit_pattern_31`, which ORB-SLAM3 itself copied from
+///    OpenCV): for each level we hand cv::ORB *our* level image and the level's keypoints at level
+///    coordinates with octave 0 and our angle. cv::ORB then builds a one-level "pyramid" that is that image
+///    itself, pads it by reflect-101, blurs it with GaussianBlur 7×7 σ 2 and samples the rotated pattern at
+///    the keypoints, which is ORB-SLAM3's `computeDescriptors` on its blurred level, bit for bit. (Passing the
+///    full image with octaves set instead would make cv::ORB rebuild its own pyramid, with INTER_LINEAR_EXACT
+///    and `pow`-rounded scales, i.e. describe slightly different pixels than the ones we detected on, and it
+///    would cost a second pyramid.) The descriptors are therefore those of ORB-SLAM3 and of vocabularies
+///    trained on them, such as `ORBvoc.txt`. Keypoints lie ≥ 19 px inside their level, so cv::ORB's border
+///    filter (edge threshold 19) never drops one; `extract` asserts it. tests/features checks the level
+///    semantics against cv::ORB's own octave handling.
 /// 6. Positions are scaled to level 0 (x·s(l)); `size` = 31·s(l), `octave` = l, `response` = FAST score.
 ///
-/// Keypoints come out level by level. The extractor is deterministic (same image → bit-identical output) and
-/// not thread-safe (it reuses its pyramid buffers); use one per thread.
+/// Keypoints come out level by level. The cell rows and the levels are processed with `cv::parallel_for_`
+/// (OpenCV's thread pool; `cv::setNumThreads(1)` makes it sequential): each unit writes only its own slot, so
+/// the output is bit-identical for any thread count. Deterministic: the same image gives the same keypoints
+/// and descriptors. An extractor reuses its buffers and is not itself thread-safe: use one per thread.
 class OrbExtractor {
  public:
   using Config = OrbExtractorConfig;
@@ -179,19 +186,29 @@ class OrbExtractor {
     inv_sigma2_.resize(n);
     level_scale_f_.resize(n);
     for (std::size_t l = 0; l < n; ++l) {
-      const int li = static_cast<int>(l);
-      level_scale_f_[l] = pyramid_level_scale(cfg.scale_factor, li);
-      scale_[l] = std::pow(cfg.scale_factor, static_cast<double>(li));
+      level_scale_f_[l] = pyramid_level_scale(cfg.scale_factor, static_cast<int>(l));
+      scale_[l] = std::pow(cfg.scale_factor, static_cast<double>(l));
       inv_scale_[l] = 1.0 / scale_[l];
-      sigma2_[l] = scale_[l] * scale_[l];  // ORB-SLAM3 mvLevelSigma2 = s(l)² (spec conventions)
+      sigma2_[l] = scale_[l] * scale_[l];  // ORB-SLAM3 mvLevelSigma2 = s(l)² (spec, Conventions)
       inv_sigma2_[l] = 1.0 / sigma2_[l];
     }
     features_per_level_ = level_budgets(cfg.n_features, cfg.scale_factor, cfg.n_levels);
-    // Only the descriptor path of this cv::ORB is used: scale factor, edge threshold 19 (its border filter),
-    // patch 31 (selects the learned 256-pair rBRIEF pattern) and WTA_K = 2 (one bit per pair) matter.
-    orb_ = cv::ORB::create(std::max(1, cfg.n_features), static_cast<float>(cfg.scale_factor), cfg.n_levels,
-                           kEdgeThreshold, 0, 2, cv::ORB::HARRIS_SCORE, kPatchSize, cfg.ini_th_fast);
+    // One cv::ORB per level (the levels are described concurrently). Only its descriptor path is used, on
+    // octave-0 keypoints: edge threshold 19 (its border filter), patch 31 (selects the learned 256-pair
+    // rBRIEF pattern) and WTA_K = 2 (one bit per pair) matter; the other arguments are placeholders.
+    orbs_.resize(n);
+    for (auto& o : orbs_) o = cv::ORB::create(500, 1.2f, 1, kEdgeThreshold, 0, 2, cv::ORB::HARRIS_SCORE, kPatchSize, 20);
+    levels_.resize(n);
   }
+  /// Copies share nothing: a copy has the same configuration and fresh buffers (and an empty `pyramid()`).
+  OrbExtractor(const OrbExtractor& o) : OrbExtractor(o.cfg_) {}
+  OrbExtractor& operator=(const OrbExtractor& o) {
+    if (this != &o) *this = OrbExtractor(o.cfg_);
+    return *this;
+  }
+  OrbExtractor(OrbExtractor&&) noexcept = default;
+  OrbExtractor& operator=(OrbExtractor&&) noexcept = default;
+  ~OrbExtractor() = default;
 
   /// Detects and describes the ORB features of `gray` (CV_8UC1). Throws flowslam::Error on any other image.
   [[nodiscard]] Features extract(const cv::Mat& gray) {
@@ -201,21 +218,46 @@ class OrbExtractor {
                   std::to_string(gray.type()));
     }
     pyramid_.build(gray, cfg_.n_levels, cfg_.scale_factor);
+    const int n_levels = pyramid_.n_levels();
+
+    // Stage 1: FAST in every cell, one work unit per (level, cell row).
+    units_.clear();
+    for (int l = 0; l < n_levels; ++l) {
+      LevelWork& lw = levels_[static_cast<std::size_t>(l)];
+      lw.grid = level_grid(pyramid_.level(l).size());
+      lw.first_unit = units_.size();
+      if (lw.grid.valid && features_per_level_[static_cast<std::size_t>(l)] > 0) {
+        for (int i = 0; i < lw.grid.n_rows; ++i) {
+          if (lw.grid.min_border + i * lw.grid.h_cell >= lw.grid.max_y - 3) continue;  // ORB-SLAM3's guard
+          units_.push_back({l, i});
+        }
+      }
+      lw.end_unit = units_.size();
+    }
+    unit_corners_.resize(units_.size());
+    cv::parallel_for_(cv::Range(0, static_cast<int>(units_.size())), [this](const cv::Range& r) {
+      std::vector<cv::KeyPoint> cell;
+      for (int u = r.start; u < r.end; ++u) detect_row(units_[static_cast<std::size_t>(u)], cell, unit_corners_[static_cast<std::size_t>(u)]);
+    });
+
+    // Stage 2: per level, quadtree, orientation, descriptors.
+    cv::parallel_for_(cv::Range(0, n_levels), [this](const cv::Range& r) {
+      for (int l = r.start; l < r.end; ++l) finish_level(l);
+    });
 
     Features out;
-    out.keypoints.reserve(static_cast<std::size_t>(cfg_.n_features) + 4 * static_cast<std::size_t>(cfg_.n_levels));
-    for (int l = 0; l < pyramid_.n_levels(); ++l) detect_level(l, out.keypoints);
-    if (out.keypoints.empty()) return out;
-
-    // Descriptors (see the class comment for why cv::ORB::compute). The keypoints are sorted by level, so
-    // cv::ORB keeps their order.
-    cv_keypoints_.clear();
-    for (const auto& kp : out.keypoints) cv_keypoints_.push_back(to_cv_keypoint(kp));
-    orb_->compute(gray, cv_keypoints_, descriptor_mat_);
-    FLOWSLAM_ASSERT(cv_keypoints_.size() == out.keypoints.size() &&
-                        static_cast<std::size_t>(descriptor_mat_.rows) == out.keypoints.size(),
-                    "cv::ORB::compute dropped keypoints: they must lie >= 19 px inside the image");
-    out.descriptors = descriptors_from_mat(descriptor_mat_);
+    std::size_t total = 0;
+    for (int l = 0; l < n_levels; ++l) total += levels_[static_cast<std::size_t>(l)].keypoints.size();
+    out.keypoints.reserve(total);
+    out.descriptors.resize(total);
+    std::size_t k = 0;
+    for (int l = 0; l < n_levels; ++l) {
+      const LevelWork& lw = levels_[static_cast<std::size_t>(l)];
+      for (std::size_t i = 0; i < lw.keypoints.size(); ++i, ++k) {
+        out.keypoints.push_back(lw.keypoints[i]);
+        std::memcpy(out.descriptors[k].bytes.data(), lw.descriptors.ptr(static_cast<int>(i)), kDescriptorBytes);
+      }
+    }
     return out;
   }
 
@@ -239,8 +281,9 @@ class OrbExtractor {
   [[nodiscard]] const ImagePyramid& pyramid() const noexcept { return pyramid_; }
 
   /// ORB-SLAM3's per-level budgets: level 0 gets N·(1 − 1/s)/(1 − (1/s)^L), each next level the previous
-  /// (unrounded) value / s, every level rounded, and the last level whatever remains (spec §2.1). Computed in
-  /// float as ORB-SLAM3 does, so that rounding ties fall the same way.
+  /// (unrounded) value / s, every level rounded, and the last level whatever remains, floored at 0 (spec §2.1).
+  /// Computed in float as ORB-SLAM3 does, so that rounding ties fall the same way. (For a budget of a few
+  /// features the rounded levels can exceed N; realistic budgets sum to N exactly.)
   [[nodiscard]] static std::vector<int> level_budgets(int n_features, double scale_factor, int n_levels) {
     std::vector<int> budget(static_cast<std::size_t>(std::max(n_levels, 0)), 0);
     if (n_levels <= 0) return budget;
@@ -258,70 +301,113 @@ class OrbExtractor {
   }
 
  private:
-  /// FAST per cell, quadtree, orientation for level `l`; appends level-0 keypoints to `out`.
-  void detect_level(int l, std::vector<Keypoint>& out) {
-    const cv::Mat& img = pyramid_.level(l);
-    const int min_b = kEdgeThreshold - 3;  // 16: FAST needs 3 px, so corners start at 19
-    const int max_bx = img.cols - kEdgeThreshold + 3;
-    const int max_by = img.rows - kEdgeThreshold + 3;
-    const int width = max_bx - min_b;
-    const int height = max_by - min_b;
-    const int budget = features_per_level_[static_cast<std::size_t>(l)];
-    if (width <= 2 * 3 || height <= 2 * 3 || budget <= 0) return;
+  /// The FAST cell layout of one level (ORB-SLAM3 `ComputeKeyPointsOctTree`).
+  struct LevelGrid {
+    bool valid = false;
+    int min_border = 0, max_x = 0, max_y = 0;  // detection area [min_border, max_x) × [min_border, max_y)
+    int width = 0, height = 0, n_cols = 0, n_rows = 0, w_cell = 0, h_cell = 0;
+  };
+  struct Unit {
+    int level = 0, row = 0;
+  };
+  struct LevelWork {
+    LevelGrid grid;
+    std::size_t first_unit = 0, end_unit = 0;
+    std::vector<cv::KeyPoint> candidates, cv_keypoints;
+    std::vector<Keypoint> keypoints;
+    cv::Mat descriptors;
+  };
 
-    // ORB-SLAM3: nCols = floor(width / W), cell width ceil(width / nCols) (at least one cell here).
-    const int n_cols = std::max(1, width / kCellSize);
-    const int n_rows = std::max(1, height / kCellSize);
-    const int w_cell = static_cast<int>(std::ceil(static_cast<float>(width) / static_cast<float>(n_cols)));
-    const int h_cell = static_cast<int>(std::ceil(static_cast<float>(height) / static_cast<float>(n_rows)));
+  static LevelGrid level_grid(cv::Size level) {
+    LevelGrid g;
+    g.min_border = kEdgeThreshold - 3;  // 16: FAST needs 3 px, so corners start at 19
+    g.max_x = level.width - kEdgeThreshold + 3;
+    g.max_y = level.height - kEdgeThreshold + 3;
+    g.width = g.max_x - g.min_border;
+    g.height = g.max_y - g.min_border;
+    g.valid = g.width > 2 * 3 && g.height > 2 * 3;
+    if (!g.valid) return g;
+    // ORB-SLAM3: nCols = floor(width / W), cell width ceil(width / nCols); at least one cell here (ORB-SLAM3
+    // divides by zero on levels narrower than W).
+    g.n_cols = std::max(1, g.width / kCellSize);
+    g.n_rows = std::max(1, g.height / kCellSize);
+    g.w_cell = static_cast<int>(std::ceil(static_cast<float>(g.width) / static_cast<float>(g.n_cols)));
+    g.h_cell = static_cast<int>(std::ceil(static_cast<float>(g.height) / static_cast<float>(g.n_rows)));
+    return g;
+  }
 
-    candidates_.clear();
-    for (int i = 0; i < n_rows; ++i) {
-      const int ini_y = min_b + i * h_cell;
-      if (ini_y >= max_by - 3) continue;  // ORB-SLAM3's guards (only bite on tiny levels)
-      const int max_y = std::min(ini_y + h_cell + kCellOverlap, max_by);
-      for (int j = 0; j < n_cols; ++j) {
-        const int ini_x = min_b + j * w_cell;
-        if (ini_x >= max_bx - 6) continue;
-        const int max_x = std::min(ini_x + w_cell + kCellOverlap, max_bx);
-        const cv::Mat cell = img(cv::Range(ini_y, max_y), cv::Range(ini_x, max_x));
-        cv::FAST(cell, cell_keypoints_, cfg_.ini_th_fast, true);
-        if (cell_keypoints_.empty()) cv::FAST(cell, cell_keypoints_, cfg_.min_th_fast, true);
-        for (auto kp : cell_keypoints_) {
-          // Cell → area coordinates (origin at (16, 16) of the level).
-          kp.pt.x += static_cast<float>(j * w_cell);
-          kp.pt.y += static_cast<float>(i * h_cell);
-          candidates_.push_back(kp);
-        }
+  /// FAST in the cells of one row of one level, in area coordinates (origin at (16, 16) of the level).
+  void detect_row(const Unit& u, std::vector<cv::KeyPoint>& cell, std::vector<cv::KeyPoint>& out) const {
+    const cv::Mat& img = pyramid_.level(u.level);
+    const LevelGrid& g = levels_[static_cast<std::size_t>(u.level)].grid;
+    out.clear();
+    const int ini_y = g.min_border + u.row * g.h_cell;
+    const int max_y = std::min(ini_y + g.h_cell + kCellOverlap, g.max_y);
+    for (int j = 0; j < g.n_cols; ++j) {
+      const int ini_x = g.min_border + j * g.w_cell;
+      if (ini_x >= g.max_x - 6) continue;  // ORB-SLAM3's guard (only bites on tiny levels)
+      const int max_x = std::min(ini_x + g.w_cell + kCellOverlap, g.max_x);
+      const cv::Mat win = img(cv::Range(ini_y, max_y), cv::Range(ini_x, max_x));
+      cv::FAST(win, cell, cfg_.ini_th_fast, true);
+      if (cell.empty()) cv::FAST(win, cell, cfg_.min_th_fast, true);
+      for (auto kp : cell) {
+        kp.pt.x += static_cast<float>(j * g.w_cell);
+        kp.pt.y += static_cast<float>(u.row * g.h_cell);
+        out.push_back(kp);
       }
     }
+  }
 
-    const std::vector<std::size_t> kept = distribute_quadtree(candidates_, width, height, budget);
+  /// Quadtree, orientation and descriptors of level `l`.
+  void finish_level(int l) {
+    LevelWork& lw = levels_[static_cast<std::size_t>(l)];
+    lw.candidates.clear();
+    lw.keypoints.clear();
+    lw.cv_keypoints.clear();
+    for (std::size_t u = lw.first_unit; u < lw.end_unit; ++u) {
+      lw.candidates.insert(lw.candidates.end(), unit_corners_[u].begin(), unit_corners_[u].end());
+    }
+    if (lw.candidates.empty()) {
+      lw.descriptors.release();
+      return;
+    }
+    const std::vector<std::size_t> kept = distribute_quadtree(lw.candidates, lw.grid.width, lw.grid.height,
+                                                              features_per_level_[static_cast<std::size_t>(l)]);
+    const cv::Mat& img = pyramid_.level(l);
     const float s = level_scale_f_[static_cast<std::size_t>(l)];
-    const float size = static_cast<float>(kPatchSize) * s;
     for (const std::size_t k : kept) {
-      const cv::KeyPoint& c = candidates_[k];
-      const int x = cvRound(c.pt.x) + min_b;  // level pixels
-      const int y = cvRound(c.pt.y) + min_b;
+      const cv::KeyPoint& c = lw.candidates[k];
+      const int x = cvRound(c.pt.x) + lw.grid.min_border;  // level pixels
+      const int y = cvRound(c.pt.y) + lw.grid.min_border;
+      const float angle = detail::intensity_centroid_angle(img, x, y);
+      lw.cv_keypoints.emplace_back(cv::Point2f(static_cast<float>(x), static_cast<float>(y)),
+                                   static_cast<float>(kPatchSize), angle, c.response, 0);
+    }
+    // rBRIEF on this level (see the class comment): our level image, octave-0 keypoints at level coordinates.
+    orbs_[static_cast<std::size_t>(l)]->compute(img, lw.cv_keypoints, lw.descriptors);
+    FLOWSLAM_ASSERT(lw.cv_keypoints.size() == kept.size() && lw.descriptors.rows == static_cast<int>(kept.size()),
+                    "cv::ORB::compute dropped keypoints: they must lie >= 19 px inside their level");
+    for (const auto& c : lw.cv_keypoints) {
       Keypoint kp;
-      kp.angle = detail::intensity_centroid_angle(img, x, y);
+      kp.pt = Vec2f(c.pt.x * s, c.pt.y * s);
+      kp.angle = c.angle;
       kp.response = c.response;
-      kp.size = size;
+      kp.size = static_cast<float>(kPatchSize) * s;
       kp.octave = l;
-      kp.pt = Vec2f(static_cast<float>(x) * s, static_cast<float>(y) * s);
-      out.push_back(kp);
+      lw.keypoints.push_back(kp);
     }
   }
 
   Config cfg_;
   std::vector<double> scale_, inv_scale_, sigma2_, inv_sigma2_;
-  std::vector<float> level_scale_f_;  // s(l) as float: the pixel-coordinate maps shared with cv::ORB
+  std::vector<float> level_scale_f_;  // s(l) in float: ORB-SLAM3's level-0 <-> level coordinate maps
   std::vector<int> features_per_level_;
-  cv::Ptr<cv::ORB> orb_;  // stateless for compute(): sharing it between copies is safe
+  std::vector<cv::Ptr<cv::ORB>> orbs_;
   // Per-frame buffers, reused.
   ImagePyramid pyramid_;
-  std::vector<cv::KeyPoint> candidates_, cell_keypoints_, cv_keypoints_;
-  cv::Mat descriptor_mat_;
+  std::vector<Unit> units_;
+  std::vector<std::vector<cv::KeyPoint>> unit_corners_;
+  std::vector<LevelWork> levels_;
 };
 
 static_assert(FeatureExtractor<OrbExtractor>);

@@ -13,27 +13,25 @@
 
 FLOWSLAM_BEGIN_NAMESPACE
 
-/// Scale of pyramid level `level`: s(l) = scale_factor^l, rounded to float exactly as OpenCV's ORB computes it
-/// (`(float)std::pow(scaleFactor, level)`), so that the level sizes and the level-0 ↔ level coordinate maps agree
-/// bit for bit with `cv::ORB::compute` (see OrbExtractor). ORB-SLAM3 builds the same numbers by repeated float
-/// multiplication; the two differ by a few ulps and give the same level sizes.
+/// Scale of pyramid level `level`: s(l) = scale_factor^l in float, built by repeated multiplication as
+/// ORB-SLAM3 builds `mvScaleFactor` (so that level sizes and level-0 positions round the same way).
 [[nodiscard]] inline float pyramid_level_scale(double scale_factor, int level) {
-  return static_cast<float>(std::pow(scale_factor, static_cast<double>(level)));
+  float s = 1.0f;
+  for (int l = 0; l < level; ++l) s *= static_cast<float>(scale_factor);
+  return s;
 }
 
-/// Size of pyramid level `level` of a `base`-sized image: round(W / s(l)) × round(H / s(l)) (spec §2.1).
+/// Size of pyramid level `level` of a `base`-sized image: round(W / s(l)) × round(H / s(l)), computed as
+/// ORB-SLAM3 does, W·(1/s(l)) in float (spec §2.1).
 [[nodiscard]] inline cv::Size pyramid_level_size(cv::Size base, double scale_factor, int level) {
-  const float s = pyramid_level_scale(scale_factor, level);
-  return {cvRound(static_cast<float>(base.width) / s), cvRound(static_cast<float>(base.height) / s)};
+  const float inv = 1.0f / pyramid_level_scale(scale_factor, level);
+  return {cvRound(static_cast<float>(base.width) * inv), cvRound(static_cast<float>(base.height) * inv)};
 }
 
 /// An image pyramid whose every level carries a `kEdgeThreshold`-pixel reflect-101 border, as ORB-SLAM3's.
 ///
-/// Level 0 is the input; level l is a bilinear resize of level l−1 (not of level 0) to `pyramid_level_size`.
-/// The resize is OpenCV's bit-exact bilinear, `cv::INTER_LINEAR_EXACT`, where ORB-SLAM3 calls `INTER_LINEAR`:
-/// the exact variant gives the same result on every CPU and SIMD path (determinism), and it is the one
-/// `cv::ORB` uses in OpenCV 4, so that the descriptors `cv::ORB::compute` takes from its own pyramid are taken
-/// from exactly these pixels. The two bilinear variants differ by at most one grey level.
+/// Level 0 is the input; level l is a bilinear (`cv::INTER_LINEAR`) resize of level l−1, not of level 0, to
+/// `pyramid_level_size`, then padded by reflect-101 (ORB-SLAM3 `ComputePyramid`).
 ///
 /// The buffers are kept between `build` calls (no allocation per frame once the size is fixed). Copies are deep.
 class ImagePyramid {
@@ -73,7 +71,7 @@ class ImagePyramid {
       if (l == 0) {
         cv::copyMakeBorder(gray, pad, b, b, b, b, cv::BORDER_REFLECT_101);
       } else {
-        cv::resize(levels_[static_cast<std::size_t>(l - 1)], lev, sz, 0.0, 0.0, cv::INTER_LINEAR_EXACT);
+        cv::resize(levels_[static_cast<std::size_t>(l - 1)], lev, sz, 0.0, 0.0, cv::INTER_LINEAR);
         // The level is a ROI of `pad`: BORDER_ISOLATED extrapolates from the level alone.
         cv::copyMakeBorder(lev, pad, b, b, b, b, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
       }
