@@ -138,7 +138,7 @@ TEST_CASE("the pyramid has ORB-SLAM3's level sizes, border and resampling", "[fe
     if (l > 0) {
       // Each level is resized from the previous one, not from level 0.
       cv::Mat expect;
-      cv::resize(pyr.level(l - 1), expect, lev.size(), 0, 0, cv::INTER_LINEAR_EXACT);
+      cv::resize(pyr.level(l - 1), expect, lev.size(), 0, 0, cv::INTER_LINEAR);
       CHECK(cv::norm(expect, lev, cv::NORM_INF) == 0.0);
     }
   }
@@ -244,16 +244,22 @@ TEST_CASE("extract is deterministic", "[features][orb]") {
   CHECK(identical(a.extract(img), fa));
   OrbExtractor c = a;  // copies get their own buffers
   CHECK(identical(c.extract(img), fa));
+  // The parallel stages give the same output on one thread.
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const Features single = OrbExtractor().extract(img);
+  cv::setNumThreads(threads);
+  CHECK(identical(single, fa));
 }
 
-TEST_CASE("descriptors are cv::ORB's rBRIEF taken on our own level image", "[features][orb][descriptor]") {
-  // cv::ORB::compute rebuilds its pyramid from the full image. If that pyramid (sizes, resampling, border,
-  // blur) and its level-0 <-> level-l coordinate map are ours, then describing a level-l keypoint from the
-  // full image must equal describing it, at level-l coordinates and octave 0, on our level-l image alone.
+TEST_CASE("descriptors are rBRIEF on our own level images, with cv::ORB's octave semantics", "[features][orb][descriptor]") {
   const cv::Mat img = flowslam::testing::textured_image(640, 480, 5);
   OrbExtractor orb;
   const Features f = orb.extract(img);
   auto cv_orb = cv::ORB::create(1000, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
+
+  // (1) Each level's descriptors are those of its keypoints (level coordinates, octave 0) on a stand-alone
+  // copy of our level image: the ROI views and their borders change nothing.
   int compared = 0, different = 0;
   for (int l = 0; l < 8; ++l) {
     std::vector<cv::KeyPoint> at_level;
@@ -265,9 +271,8 @@ TEST_CASE("descriptors are cv::ORB's rBRIEF taken on our own level image", "[fea
       at_level.emplace_back(cv::Point2f(kp.pt.x() / s, kp.pt.y() / s), 31.0f, kp.angle, kp.response, 0);
       idx.push_back(i);
     }
-    const cv::Mat level = orb.pyramid().level(l).clone();
     cv::Mat desc;
-    cv_orb->compute(level, at_level, desc);
+    cv_orb->compute(orb.pyramid().level(l).clone(), at_level, desc);
     REQUIRE(static_cast<std::size_t>(desc.rows) == idx.size());
     for (std::size_t k = 0; k < idx.size(); ++k) {
       ++compared;
@@ -277,48 +282,66 @@ TEST_CASE("descriptors are cv::ORB's rBRIEF taken on our own level image", "[fea
   CHECK(compared == static_cast<int>(f.size()));
   CHECK(different == 0);
 
-  // Control (the comparison is sharp enough to fail): a level-3 image resampled with INTER_LINEAR, as
-  // ORB-SLAM3 does, instead of INTER_LINEAR_EXACT, gives different bits for some keypoints.
-  cv::Mat lin = img.clone();
-  for (int l = 1; l <= 3; ++l) {
-    cv::Mat next;
-    cv::resize(lin, next, flowslam::pyramid_level_size(img.size(), 1.2, l), 0, 0, cv::INTER_LINEAR);
-    lin = next;
-  }
-  std::vector<cv::KeyPoint> at3;
-  std::vector<std::size_t> idx3;
-  const float s3 = flowslam::pyramid_level_scale(1.2, 3);
+  // (2) cv::ORB describing the full image with our level-0 positions and octaves (its own pyramid) agrees:
+  // exactly at level 0, and within a few bits above it, where its pyramid resamples with INTER_LINEAR_EXACT
+  // instead of ORB-SLAM3's INTER_LINEAR. The wrong octave (one level off) gives unrelated descriptors: the
+  // comparison is sharp enough to catch a scale mistake.
+  std::vector<cv::KeyPoint> full = flowslam::to_cv_keypoints(f.keypoints);
+  std::vector<cv::KeyPoint> off = full;
+  for (auto& kp : off) kp.octave = kp.octave < 7 ? kp.octave + 1 : kp.octave - 1;
+  cv::Mat d_full, d_off;
+  cv_orb->compute(img, full, d_full);
+  cv_orb->compute(img, off, d_off);
+  REQUIRE(static_cast<std::size_t>(d_full.rows) == f.size());  // sorted by level: cv::ORB keeps our order
+  std::vector<double> dist_sum(8, 0.0), dist_off(8, 0.0);
+  std::vector<int> n(8, 0);
   for (std::size_t i = 0; i < f.size(); ++i) {
-    if (f.keypoints[i].octave != 3) continue;
-    at3.emplace_back(cv::Point2f(f.keypoints[i].pt.x() / s3, f.keypoints[i].pt.y() / s3), 31.0f, f.keypoints[i].angle);
-    idx3.push_back(i);
+    const auto o = static_cast<std::size_t>(f.keypoints[i].octave);
+    dist_sum[o] += flowslam::hamming_distance(flowslam::descriptor_from_row(d_full, static_cast<int>(i)), f.descriptors[i]);
+    ++n[o];
   }
-  cv::Mat desc3;
-  cv_orb->compute(lin, at3, desc3);
-  REQUIRE(static_cast<std::size_t>(desc3.rows) == idx3.size());
-  int changed = 0;
-  for (std::size_t k = 0; k < idx3.size(); ++k) {
-    changed += flowslam::descriptor_from_row(desc3, static_cast<int>(k)) == f.descriptors[idx3[k]] ? 0 : 1;
+  // The off-by-one-octave set is re-sorted by cv::ORB; compare it by position instead.
+  double off_total = 0.0;
+  int off_n = 0;
+  for (int r = 0; r < d_off.rows; ++r) {
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      if (f.keypoints[i].pt.x() != off[static_cast<std::size_t>(r)].pt.x ||
+          f.keypoints[i].pt.y() != off[static_cast<std::size_t>(r)].pt.y) continue;
+      off_total += flowslam::hamming_distance(flowslam::descriptor_from_row(d_off, r), f.descriptors[i]);
+      ++off_n;
+      break;
+    }
   }
-  INFO(changed << " of " << idx3.size() << " level-3 descriptors change with INTER_LINEAR");
-  CHECK(changed > 0);
+  CHECK(dist_sum[0] == 0.0);
+  for (std::size_t l = 1; l < 8; ++l) {
+    INFO("level " << l << ": mean Hamming distance to cv::ORB's own pyramid " << dist_sum[l] / n[l]);
+    CHECK(dist_sum[l] / n[l] < 12.0);
+  }
+  REQUIRE(off_n > 900);
+  INFO("one octave off: mean Hamming distance " << off_total / off_n);
+  CHECK(off_total / off_n > 60.0);
 }
 
 TEST_CASE("orientation equals cv::ORB's at cv::ORB's own keypoints", "[features][orb][orientation]") {
-  // Same pyramid pixels and the same disc: the angle of a cv::ORB keypoint, recomputed on our level image at
-  // its level position, is bit-identical to the one cv::ORB reports.
+  // The same disc and moments: the angle of a cv::ORB keypoint, recomputed by intensity_centroid_angle on the
+  // same pixels (cv::ORB's level images: INTER_LINEAR_EXACT from the previous level), is bit-identical.
   const cv::Mat img = flowslam::testing::textured_image(640, 480, 10);
-  OrbExtractor orb;
-  (void)orb.extract(img);
+  std::vector<cv::Mat> levels = {img};
+  for (int l = 1; l < 8; ++l) {
+    const float s = static_cast<float>(std::pow(1.2, l));  // cv::ORB's getScale
+    cv::Mat next;
+    cv::resize(levels.back(), next, cv::Size(cvRound(640 / s), cvRound(480 / s)), 0, 0, cv::INTER_LINEAR_EXACT);
+    levels.push_back(next);
+  }
   std::vector<cv::KeyPoint> kps;
   cv::ORB::create(1000, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20)->detect(img, kps);
   REQUIRE(kps.size() >= 900);
   int different = 0;
   std::set<int> octaves;
   for (const auto& kp : kps) {
-    const float s = flowslam::pyramid_level_scale(1.2, kp.octave);
-    const float a = flowslam::detail::intensity_centroid_angle(orb.pyramid().level(kp.octave), cvRound(kp.pt.x / s),
-                                                               cvRound(kp.pt.y / s));
+    const float s = static_cast<float>(std::pow(1.2, kp.octave));
+    const float a = flowslam::detail::intensity_centroid_angle(levels[static_cast<std::size_t>(kp.octave)],
+                                                               cvRound(kp.pt.x / s), cvRound(kp.pt.y / s));
     different += a == kp.angle ? 0 : 1;
     octaves.insert(kp.octave);
   }
