@@ -3,9 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include <flowslam/eval/evaluate.hpp>
-#include <flowslam/geometry/sim3.hpp>
-#include <flowslam/version.hpp>
+#include <flowslam/flowslam.hpp>
 
 int main() {
   using namespace flowslam;

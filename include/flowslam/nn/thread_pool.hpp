@@ -23,7 +23,8 @@ FLOWSLAM_BEGIN_NAMESPACE
 /// bit-identical for any pool size — only which thread runs a task varies.
 ///
 /// `parallel_for` stores a pointer to the caller's callable (no std::function, no allocation) and the calling
-/// thread takes part as slot 0. It is not reentrant: a task must not call `parallel_for` on the same pool.
+/// thread takes part as slot 0. One loop runs at a time: a nested or concurrent `parallel_for` on the same pool
+/// throws flowslam::Error (give each concurrent caller its own pool). Tasks must not throw.
 /// Threading stays an explicit run-time choice of the caller; no flowslam header defines `EIGEN_USE_THREADS` or
 /// enables Eigen's own OpenMP GEMM paths (the GEMM wrapper always runs Eigen's sequential kernel).
 class ThreadPool {
@@ -58,6 +59,8 @@ class ThreadPool {
       for (std::int64_t t = 0; t < n_tasks; ++t) f(t, 0);
       return;
     }
+    if (running_.exchange(true, std::memory_order_acquire))
+      throw Error("ThreadPool::parallel_for: the pool is already running a loop (nested or concurrent use)");
     {
       std::lock_guard<std::mutex> lock(mutex_);
       fn_ = static_cast<const void*>(&f);
@@ -72,6 +75,7 @@ class ThreadPool {
     std::unique_lock<std::mutex> lock(mutex_);
     done_.wait(lock, [this] { return busy_ == 0; });
     fn_ = nullptr;
+    running_.store(false, std::memory_order_release);
   }
 
  private:
@@ -112,6 +116,7 @@ class ThreadPool {
   void (*invoke_)(const void*, std::int64_t, int) = nullptr;
   std::int64_t n_tasks_ = 0;
   std::atomic<std::int64_t> next_{0};
+  std::atomic<bool> running_{false};
 };
 
 /// Runs `f(task, slot)` over `n_tasks` on `pool`, or inline on slot 0 when `pool` is null.
