@@ -33,14 +33,14 @@ struct Case {
   double tol = 1e-6;  // reference/trajectory-evaluation.md §3 and the data README: 1e-6, about 1e-4 on V102
 };
 
-Case load_case(const std::filesystem::path& dir, const Json& refs, const std::string& id) {
-  const Json& c = refs[id];
+Case load_case(const std::filesystem::path& dir, const Json refs, const std::string& id) {
+  const Json c = refs[id];
   Case out;
   out.id = id;
   // The peers' files repeat a few stamps (V102.txt, fr2_desk_groundtruth.txt): evaluate them as evo and rpg do.
   const TrajectoryReadOptions keep_duplicates{.allow_duplicate_stamps = true};
-  out.gt = read_trajectory(dir / c["gt"].string, format_of(c["gt_format"].string), keep_duplicates);
-  out.est = read_trajectory(dir / c["est"].string, format_of(c["est_format"].string), keep_duplicates);
+  out.gt = read_trajectory(dir / c["gt"].str(), format_of(c["gt_format"].str()), keep_duplicates);
+  out.est = read_trajectory(dir / c["est"].str(), format_of(c["est_format"].str()), keep_duplicates);
   out.stamped = out.gt.has_timestamps() && out.est.has_timestamps();
   if (id == "evo/V102") out.tol = 1e-4;  // two exact 5 ms ties: the pairing depends on the time representation
   return out;
@@ -70,7 +70,7 @@ TEST_CASE("evo v1.36.5 ATE and RPE values are reproduced", "[eval][reference]") 
   const Json refs = flowslam::testing::read_json_file((dir / "reference_values.json").string());
   for (const char* id : kCases) {
     const Case c = load_case(dir, refs, id);
-    const Json& evo = refs[id]["evo_v1.36.5"];
+    const Json evo = refs[id]["evo_v1.36.5"];
     const AssociationMethod assoc = c.stamped ? AssociationMethod::evo : AssociationMethod::row;
     struct Mode {
       const char* prefix;
@@ -124,7 +124,7 @@ TEST_CASE("rpg_trajectory_evaluation ATE and relative errors are reproduced", "[
   for (const char* id : kCases) {
     if (!refs[id].has("rpg_tool_8c8ceec")) continue;
     const Case c = load_case(dir, refs, id);
-    for (const auto& [key, block] : refs[id]["rpg_tool_8c8ceec"].object) {
+    for (const auto& [key, block] : refs[id]["rpg_tool_8c8ceec"].members()) {
       const AlignmentMethod method = key.rfind("sim3", 0) == 0 ? AlignmentMethod::sim3 : AlignmentMethod::se3;
       const long n = std::stol(key.substr(key.find('_') + 1));
       const EvaluationReport r = evaluate_trajectory(c.gt, c.est, config_for(AssociationMethod::rpg, method, n));
@@ -135,13 +135,13 @@ TEST_CASE("rpg_trajectory_evaluation ATE and relative errors are reproduced", "[
       require_close(r.ate_r_deg.rmse, block["ate_r_deg_rmse"].num(), c.tol, "ate_r_deg_rmse");
       require_close(r.ate_r_deg.mean, block["ate_r_deg_mean"].num(), c.tol, "ate_r_deg_mean");
       require_close(r.scale, block["scale"].num(), c.tol, "scale");
-      const auto& lengths = block["subtraj_lengths"].array;
+      const auto& lengths = block["subtraj_lengths"].items();
       REQUIRE(r.relative.size() == lengths.size());
       for (std::size_t k = 0; k < lengths.size(); ++k) {
         INFO("sub-trajectory length " << lengths[k].num());
         REQUIRE(r.relative[k].length == Approx(lengths[k].num()).epsilon(1e-12));
-        require_close(r.relative[k].trans.median, block["rel_trans_median"].array[k].num(), c.tol, "rel_trans_median");
-        require_close(r.relative[k].rot_deg.median, block["rel_rot_deg_median"].array[k].num(), c.tol,
+        require_close(r.relative[k].trans.median, block["rel_trans_median"].items()[k].num(), c.tol, "rel_trans_median");
+        require_close(r.relative[k].rot_deg.median, block["rel_rot_deg_median"].items()[k].num(), c.tol,
                       "rel_rot_deg_median");
       }
     }
@@ -154,7 +154,7 @@ TEST_CASE("the independent Python reference is reproduced with each association"
   const Json refs = flowslam::testing::read_json_file((dir / "reference_values.json").string());
   for (const char* id : kCases) {
     const Case c = load_case(dir, refs, id);
-    const Json& ind = refs[id]["independent_ref_python"];
+    const Json ind = refs[id]["independent_ref_python"];
     for (const auto& [prefix, assoc] : {std::pair{std::string("evo0.01_"), AssociationMethod::evo},
                                         std::pair{std::string("rpg0.02_"), AssociationMethod::rpg},
                                         std::pair{std::string("index_"), AssociationMethod::row}}) {
@@ -189,7 +189,7 @@ TEST_CASE("the TartanAir tool's scale formula and official ATE are reproduced", 
   const Json refs = flowslam::testing::read_json_file((dir / "reference_values.json").string());
   for (const char* id : kCases) {
     const Case c = load_case(dir, refs, id);
-    const Json& t = refs[id]["tartanair_tools_841584a_ate_scale_formula"];
+    const Json t = refs[id]["tartanair_tools_841584a_ate_scale_formula"];
     const AssociationMethod assoc = c.stamped ? AssociationMethod::evo : AssociationMethod::row;
     const EvaluationReport r =
         evaluate_trajectory(c.gt, c.est, config_for(assoc, AlignmentMethod::tartanair_sim3, -1));
@@ -201,7 +201,7 @@ TEST_CASE("the TartanAir tool's scale formula and official ATE are reproduced", 
     require_close(r.ate_t.rmse / u.ate_t.rmse, t["ratio"].num(), c.tol, "ratio");
     REQUIRE(r.ate_t.rmse >= u.ate_t.rmse);  // TartanAir ATE ≥ Umeyama ATE (Cauchy–Schwarz)
   }
-  const Json& official = refs["tartanair/sample"]["tartanair_tools_official_entrypoint"];
+  const Json official = refs["tartanair/sample"]["tartanair_tools_official_entrypoint"];
   const Case c = load_case(dir, refs, "tartanair/sample");
   const auto with_scale = evaluate_trajectory(c.gt, c.est, config_for(AssociationMethod::row, AlignmentMethod::tartanair_sim3, -1));
   const auto no_scale = evaluate_trajectory(c.gt, c.est, config_for(AssociationMethod::row, AlignmentMethod::se3, -1));
@@ -209,19 +209,19 @@ TEST_CASE("the TartanAir tool's scale formula and official ATE are reproduced", 
   require_close(no_scale.ate_t.rmse, official["tartanair/sample_official_noscale"]["ate_score"].num(), 1e-6,
                 "ate_score without scale");
   // The KITTI score (the random-pair RPE is not reproducible: the tool samples unseeded pairs).
-  const Json& kitti = official["tartanair/sample_official_seed0"]["kitti_score_rot_deg_per_m_trans_ratio"];
+  const Json kitti = official["tartanair/sample_official_seed0"]["kitti_score_rot_deg_per_m_trans_ratio"];
   const TartanAirKittiScore k = tartanair_kitti_score(c.gt.poses, c.est.poses, /*with_scale=*/true);
-  require_close(k.rot_deg_per_m, kitti.array[0].num(), 1e-6, "kitti score rotation [deg/m]");
-  require_close(k.trans_ratio, kitti.array[1].num(), 1e-6, "kitti score translation ratio");
+  require_close(k.rot_deg_per_m, kitti.items()[0].num(), 1e-6, "kitti score rotation [deg/m]");
+  require_close(k.trans_ratio, kitti.items()[1].num(), 1e-6, "kitti score translation ratio");
   require_close(k.rescale, 1.076031448628335, 1e-12, "the tool's printed 'Scale, 1.076031448628335'");
 }
 
 TEST_CASE("the statistics evo's own repository stores for KITTI 00 are reproduced", "[eval][reference]") {
   FLOWSLAM_REQUIRE_DATA(dir, "trajectories");
   const Json refs = flowslam::testing::read_json_file((dir / "reference_values.json").string());
-  const Json& stored = refs["_stored_by_evo_repo"];
-  for (const auto& [name, stats] : stored.object) {
-    if (stats.type != Json::Type::object) continue;
+  const Json stored = refs["_stored_by_evo_repo"];
+  for (const auto& [name, stats] : stored.members()) {
+    if (!stats.is_object()) continue;
     const bool orb = name.rfind("orb", 0) == 0;
     const Case c = load_case(dir, refs, orb ? "evo/KITTI_00_ORB" : "evo/KITTI_00_SPTAM");
     ErrorStatistics s;

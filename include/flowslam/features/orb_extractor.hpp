@@ -18,6 +18,7 @@
 #include "flowslam/core/error.hpp"
 #include "flowslam/features/concepts.hpp"
 #include "flowslam/features/descriptor.hpp"
+#include "flowslam/features/fast_cells.hpp"
 #include "flowslam/features/keypoint.hpp"
 #include "flowslam/features/pyramid.hpp"
 #include "flowslam/features/quadtree.hpp"
@@ -127,11 +128,12 @@ struct OrbExtractorConfig {
 /// Per frame (spec §2.1–2.3, numbers of ORB-SLAM3 v1.0's example settings):
 /// 1. An `ImagePyramid` of `n_levels` (8) levels, s(l) = 1.2^l, each resized bilinearly from the previous one
 ///    and padded by a 19-px reflect-101 border (EDGE_THRESHOLD).
-/// 2. Per level, FAST-9/16 (cv::FAST) with non-maximum suppression in square cells of nominal size W = 35 px
-///    over the area [16, cols−16] × [16, rows−16] (16 = EDGE_THRESHOLD − 3); each cell window reaches 6 px
-///    into its neighbours so that FAST's 3-px ring fits, which makes the cells' detection interiors tile the
-///    area; threshold `ini_th_fast` (20), and `min_th_fast` (7) in cells where that finds nothing. Corners lie
-///    in [19, cols−19) × [19, rows−19).
+/// 2. Per level, FAST-9/16 with non-maximum suppression in square cells of nominal size W = 35 px over the
+///    area [16, cols−16] × [16, rows−16] (16 = EDGE_THRESHOLD − 3), each cell window reaching 6 px into its
+///    neighbours so that FAST's 3-px ring fits; threshold `ini_th_fast` (20), and `min_th_fast` (7) in cells
+///    where that finds nothing (`FastCellGrid`). Corners lie in [19, cols−19) × [19, rows−19). ORB-SLAM3 calls
+///    cv::FAST once or twice per cell; `detect_fast_cells_row` gives the same corners, in the same order, from
+///    one cv::FAST call per cell row (see there; tests/features checks it against the literal version).
 /// 3. Per level, `distribute_quadtree` keeps about the level's budget (`features_per_level()`: a geometric
 ///    series of ratio 1/s, 217, 181, 151, 126, 105, 87, 73, 60 for 1000 features).
 /// 4. Orientation: `detail::intensity_centroid_angle` on the unblurred level.
@@ -162,10 +164,6 @@ class OrbExtractor {
   static constexpr int kEdgeThreshold = ImagePyramid::kEdgeThreshold;
   /// ORB-SLAM3 `PATCH_SIZE`.
   static constexpr int kPatchSize = detail::kOrbPatchSize;
-  /// Nominal FAST cell size W = 35 px (ORB-SLAM3 `ComputeKeyPointsOctTree`).
-  static constexpr int kCellSize = 35;
-  /// How far a cell window reaches into the next cell (6 px: FAST's 3-px ring on both sides).
-  static constexpr int kCellOverlap = 6;
 
   explicit OrbExtractor(const Config& cfg = Config{}) : cfg_(cfg) {
     if (cfg.n_features < 0) throw Error("OrbExtractor: n_features must be >= 0, got " + std::to_string(cfg.n_features));
@@ -224,20 +222,23 @@ class OrbExtractor {
     units_.clear();
     for (int l = 0; l < n_levels; ++l) {
       LevelWork& lw = levels_[static_cast<std::size_t>(l)];
-      lw.grid = level_grid(pyramid_.level(l).size());
+      lw.grid = FastCellGrid::make(pyramid_.level(l).size());
       lw.first_unit = units_.size();
       if (lw.grid.valid && features_per_level_[static_cast<std::size_t>(l)] > 0) {
-        for (int i = 0; i < lw.grid.n_rows; ++i) {
-          if (lw.grid.min_border + i * lw.grid.h_cell >= lw.grid.max_y - 3) continue;  // ORB-SLAM3's guard
-          units_.push_back({l, i});
-        }
+        for (int i = 0; i < lw.grid.n_rows; ++i) units_.push_back({l, i});
       }
       lw.end_unit = units_.size();
     }
     unit_corners_.resize(units_.size());
+    unit_scratch_.resize(units_.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(units_.size())), [this](const cv::Range& r) {
-      std::vector<cv::KeyPoint> cell;
-      for (int u = r.start; u < r.end; ++u) detect_row(units_[static_cast<std::size_t>(u)], cell, unit_corners_[static_cast<std::size_t>(u)]);
+      for (int u = r.start; u < r.end; ++u) {
+        const auto k = static_cast<std::size_t>(u);
+        const Unit& unit = units_[k];
+        unit_corners_[k].clear();
+        detect_fast_cells_row(pyramid_.level(unit.level), levels_[static_cast<std::size_t>(unit.level)].grid, unit.row,
+                              cfg_.ini_th_fast, cfg_.min_th_fast, unit_scratch_[k], unit_corners_[k]);
+      }
     });
 
     // Stage 2: per level, quadtree, orientation, descriptors.
@@ -301,62 +302,16 @@ class OrbExtractor {
   }
 
  private:
-  /// The FAST cell layout of one level (ORB-SLAM3 `ComputeKeyPointsOctTree`).
-  struct LevelGrid {
-    bool valid = false;
-    int min_border = 0, max_x = 0, max_y = 0;  // detection area [min_border, max_x) × [min_border, max_y)
-    int width = 0, height = 0, n_cols = 0, n_rows = 0, w_cell = 0, h_cell = 0;
-  };
   struct Unit {
     int level = 0, row = 0;
   };
   struct LevelWork {
-    LevelGrid grid;
+    FastCellGrid grid;
     std::size_t first_unit = 0, end_unit = 0;
     std::vector<cv::KeyPoint> candidates, cv_keypoints;
     std::vector<Keypoint> keypoints;
     cv::Mat descriptors;
   };
-
-  static LevelGrid level_grid(cv::Size level) {
-    LevelGrid g;
-    g.min_border = kEdgeThreshold - 3;  // 16: FAST needs 3 px, so corners start at 19
-    g.max_x = level.width - kEdgeThreshold + 3;
-    g.max_y = level.height - kEdgeThreshold + 3;
-    g.width = g.max_x - g.min_border;
-    g.height = g.max_y - g.min_border;
-    g.valid = g.width > 2 * 3 && g.height > 2 * 3;
-    if (!g.valid) return g;
-    // ORB-SLAM3: nCols = floor(width / W), cell width ceil(width / nCols); at least one cell here (ORB-SLAM3
-    // divides by zero on levels narrower than W).
-    g.n_cols = std::max(1, g.width / kCellSize);
-    g.n_rows = std::max(1, g.height / kCellSize);
-    g.w_cell = static_cast<int>(std::ceil(static_cast<float>(g.width) / static_cast<float>(g.n_cols)));
-    g.h_cell = static_cast<int>(std::ceil(static_cast<float>(g.height) / static_cast<float>(g.n_rows)));
-    return g;
-  }
-
-  /// FAST in the cells of one row of one level, in area coordinates (origin at (16, 16) of the level).
-  void detect_row(const Unit& u, std::vector<cv::KeyPoint>& cell, std::vector<cv::KeyPoint>& out) const {
-    const cv::Mat& img = pyramid_.level(u.level);
-    const LevelGrid& g = levels_[static_cast<std::size_t>(u.level)].grid;
-    out.clear();
-    const int ini_y = g.min_border + u.row * g.h_cell;
-    const int max_y = std::min(ini_y + g.h_cell + kCellOverlap, g.max_y);
-    for (int j = 0; j < g.n_cols; ++j) {
-      const int ini_x = g.min_border + j * g.w_cell;
-      if (ini_x >= g.max_x - 6) continue;  // ORB-SLAM3's guard (only bites on tiny levels)
-      const int max_x = std::min(ini_x + g.w_cell + kCellOverlap, g.max_x);
-      const cv::Mat win = img(cv::Range(ini_y, max_y), cv::Range(ini_x, max_x));
-      cv::FAST(win, cell, cfg_.ini_th_fast, true);
-      if (cell.empty()) cv::FAST(win, cell, cfg_.min_th_fast, true);
-      for (auto kp : cell) {
-        kp.pt.x += static_cast<float>(j * g.w_cell);
-        kp.pt.y += static_cast<float>(u.row * g.h_cell);
-        out.push_back(kp);
-      }
-    }
-  }
 
   /// Quadtree, orientation and descriptors of level `l`.
   void finish_level(int l) {
@@ -407,6 +362,7 @@ class OrbExtractor {
   ImagePyramid pyramid_;
   std::vector<Unit> units_;
   std::vector<std::vector<cv::KeyPoint>> unit_corners_;
+  std::vector<FastRowScratch> unit_scratch_;
   std::vector<LevelWork> levels_;
 };
 

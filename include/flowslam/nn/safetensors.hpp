@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "flowslam/core/error.hpp"
-#include "flowslam/nn/detail/json.hpp"
+#include "flowslam/core/detail/json.hpp"
 #include "flowslam/nn/tensor.hpp"
 #include "flowslam/version.hpp"
 
@@ -284,7 +284,7 @@ class SafeTensors {
     try {
       root = detail::JsonParser(text).parse_document();
     } catch (const detail::JsonError& e) {
-      fail(e.message);
+      fail("the JSON header: " + e.message);
     }
     if (root.kind != detail::JsonValue::Kind::kObject) fail("the JSON header is not an object");
 

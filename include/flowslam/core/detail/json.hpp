@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// flowslam/nn/detail: a small strict JSON (RFC 8259) parser for safetensors headers.
+// flowslam/core/detail: a small strict JSON (RFC 8259) parser (safetensors headers, reference-value files).
 #pragma once
 
 #include <cerrno>
@@ -58,7 +58,7 @@ class JsonParser {
   static constexpr int kMaxDepth = 64;
 
   [[noreturn]] void fail(const std::string& what) const {
-    throw JsonError{"JSON header, byte " + std::to_string(pos_) + ": " + what};
+    throw JsonError{"byte " + std::to_string(pos_) + ": " + what};
   }
   void skip_ws() {
     while (pos_ < s_.size() && (s_[pos_] == ' ' || s_[pos_] == '\t' || s_[pos_] == '\n' || s_[pos_] == '\r')) ++pos_;
