@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests: the FAST score and the one-call-per-row cell detection against ORB-SLAM3's literal per-cell cv::FAST.
+#include <algorithm>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -54,11 +55,22 @@ TEST_CASE("fast_score equals cv::FAST's non-maximum-suppression response", "[fea
     for (const int th : {7, 20, 40}) {
       std::vector<cv::KeyPoint> kps;
       cv::FAST(img, kps, th, true);
-      for (const auto& kp : kps) {
-        const int x = cvRound(kp.pt.x), y = cvRound(kp.pt.y);
-        const int s = flowslam::detail::fast_score(img.ptr<std::uint8_t>(y) + x, static_cast<std::ptrdiff_t>(img.step1()));
-        ++checked;
-        wrong += static_cast<float>(s) == kp.response ? 0 : 1;
+      const auto step = static_cast<std::ptrdiff_t>(img.step1());
+      for (std::size_t i = 0; i < kps.size(); i += 16) {
+        // The lane-parallel batch (up to 16 at once) and the scalar score, against cv::FAST.
+        const std::uint8_t* ptrs[16];
+        int batch[16];
+        const int n = static_cast<int>(std::min<std::size_t>(16, kps.size() - i));
+        for (int b = 0; b < n; ++b) {
+          const auto& kp = kps[i + static_cast<std::size_t>(b)];
+          ptrs[b] = img.ptr<std::uint8_t>(cvRound(kp.pt.y)) + cvRound(kp.pt.x);
+        }
+        flowslam::detail::fast_scores16(ptrs, n, step, batch);
+        for (int b = 0; b < n; ++b) {
+          const int s = flowslam::detail::fast_score(ptrs[b], step);
+          ++checked;
+          wrong += static_cast<float>(s) == kps[i + static_cast<std::size_t>(b)].response && batch[b] == s ? 0 : 1;
+        }
       }
       // And the segment test: every cv::FAST corner (without suppression) scores at least the threshold.
       std::vector<cv::KeyPoint> all;
@@ -86,12 +98,14 @@ TEST_CASE("one cv::FAST call per cell row equals ORB-SLAM3's per-cell cv::FAST",
       REQUIRE(g.valid);
       for (const auto& [ini, min] : thresholds) {
         for (int i = 0; i < g.n_rows; ++i) {
-          std::vector<cv::KeyPoint> ref, fast;
+          std::vector<cv::KeyPoint> ref, fast, always_scored;
           flowslam::detect_fast_cells_row_reference(pyr.level(l), g, i, ini, min, ref);
           flowslam::detect_fast_cells_row(pyr.level(l), g, i, ini, min, scratch, fast);
+          // Never handing dense rows to the literal way: the scored path on every row.
+          flowslam::detect_fast_cells_row(pyr.level(l), g, i, ini, min, scratch, always_scored, 1e9);
           ++rows;
           corners += ref.size();
-          mismatched_rows += same(ref, fast) ? 0 : 1;
+          mismatched_rows += same(ref, fast) && same(ref, always_scored) ? 0 : 1;
         }
       }
     }

@@ -236,6 +236,7 @@ class FlowGRU(nn.Module):
         preds = []
         n_iter = MAX_ITERS if stop_rule else iters
         for it in range(n_iter):
+            coords1 = coords1.detach()  # RAFT: no gradient through the sampling positions
             corr = corr_lookup(pyr, coords1, cfg.radius)
             flow = coords1 - coords0
             h, delta, log_b = self.update(h, inp, corr, flow)

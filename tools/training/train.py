@@ -126,8 +126,13 @@ class ReplayBuffer:
             self.pos = (self.pos + 1) % self.cap
             self.n = min(self.n + 1, self.cap)
 
-    def sample(self, b: int, rng: np.random.Generator):
-        idx = rng.integers(0, self.n, size=b)
+    def sample(self, b: int, rng: np.random.Generator, sources=None):
+        """b random pairs; with `sources`, only pairs whose generator source (data[4]) is listed."""
+        if sources is None:
+            idx = rng.integers(0, self.n, size=b)
+        else:
+            ok = np.flatnonzero(np.isin(self.data[4][:self.n], sources))
+            idx = ok[rng.integers(0, len(ok), size=b)] if len(ok) else rng.integers(0, self.n, size=b)
         return [d[idx] for d in self.data]
 
 
@@ -142,8 +147,9 @@ def gaussian_blur(x, sigma: float):
     return F.conv2d(F.pad(x, (0, 0, 2, 2), mode="reflect"), g.view(1, 1, k, 1))
 
 
-def augment(i1, i2, flow, valid, rng: np.random.Generator):
-    """i1, i2 (B,1,h,w) in [0,1]; flow (B,2,h,w); valid (B,1,h,w). Returns augmented copies."""
+def augment(i1, i2, flow, valid, rng: np.random.Generator, strength: float = 1.0):
+    """i1, i2 (B,1,h,w) in [0,1]; flow (B,2,h,w); valid (B,1,h,w). Returns augmented copies. Every
+    photometric / textureless-patch augmentation is applied with its probability × `strength` ∈ [0, 1]."""
     b, _, h, w = i1.shape
     out1, out2 = [], []
     for k in range(b):
@@ -161,7 +167,7 @@ def augment(i1, i2, flow, valid, rng: np.random.Generator):
             valid[k] = valid[k].flip(1)
         # textureless patches: the same rectangle flattened in both frames, or an occluder in frame 2 only
         for img_sel, prob in (("both", 0.3), ("second", 0.15)):
-            if rng.random() < prob:
+            if rng.random() < prob * strength:
                 ph, pw = int(rng.uniform(0.15, 0.45) * h), int(rng.uniform(0.15, 0.45) * w)
                 y0, x0 = int(rng.integers(0, h - ph)), int(rng.integers(0, w - pw))
                 imgs = [a, c] if img_sel == "both" else [c]
@@ -169,6 +175,10 @@ def augment(i1, i2, flow, valid, rng: np.random.Generator):
                     val = im[..., y0:y0 + ph, x0:x0 + pw].mean()
                     im[..., y0:y0 + ph, x0:x0 + pw] = val + 0.003 * torch.randn(1, 1, ph, pw)
         # photometric: shared base + per-frame jitter
+        if rng.random() >= strength:  # photometrically clean pair
+            out1.append(a)
+            out2.append(c)
+            continue
         dark = rng.random() < 0.1
         g0 = rng.uniform(0.15, 0.45) if dark else rng.uniform(0.6, 1.4)
         gm0, b0 = rng.uniform(0.7, 1.4), rng.uniform(-0.1, 0.1)
@@ -218,8 +228,8 @@ def evaluate(model, held, iters: int, batch: int = 16):
     confident 25 % of valid pixels by b_x + b_y), and the stop-rule EPE with its mean iteration count."""
     model.eval()
     s, ds = 8, model.cfg.downsample
-    epes, zeros, bs, epes_stop, its = [], [], [], [], []
-    i1, i2, fl, vd, _ = held
+    epes, zeros, bs, epes_stop, its, srcs = [], [], [], [], [], []
+    i1, i2, fl, vd, sr = held
     for o in range(0, i1.shape[0], batch):
         x1 = torch.from_numpy(i1[o:o + batch].astype(np.float32))[:, None] / 255 * 2 - 1
         x2 = torch.from_numpy(i2[o:o + batch].astype(np.float32))[:, None] / 255 * 2 - 1
@@ -229,6 +239,7 @@ def evaluate(model, held, iters: int, batch: int = 16):
         e = ((fg.upsample(fgrid * s, s) - gt) * ds).norm(dim=1)
         bsum = torch.exp(fg.upsample(lbg, s).clamp(fg.LOGB_MIN, fg.LOGB_MAX)).sum(1)
         epes.append(e[v])
+        srcs.append(torch.from_numpy(sr[o:o + batch].astype(np.int64))[:, None, None].expand_as(v)[v])
         zeros.append((gt * ds).norm(dim=1)[v])
         bs.append(bsum[v])
         for q in range(x1.shape[0]):  # stop rule is per pair
@@ -236,13 +247,14 @@ def evaluate(model, held, iters: int, batch: int = 16):
             its.append(len(p))
             e2 = ((fg.upsample(p[-1][0] * s, s) - gt[q:q + 1]) * ds).norm(dim=1)
             epes_stop.append(e2[v[q:q + 1]])
-    e, z, b = torch.cat(epes), torch.cat(zeros), torch.cat(bs)
+    e, z, b, sc = torch.cat(epes), torch.cat(zeros), torch.cat(bs), torch.cat(srcs)
     order = torch.argsort(b)
     qs = [e[c].mean().item() for c in torch.chunk(order, 4)]
     model.train()
     return {"epe": e.mean().item(), "zero_epe": z.mean().item(), "q1": qs[0], "q2": qs[1], "q3": qs[2],
             "q4": qs[3], "epe_stop": torch.cat(epes_stop).mean().item(), "iters_stop": float(np.mean(its)),
-            "within2": (e < 2).float().mean().item()}
+            "within2": (e < 2).float().mean().item(), "epe_scene": e[sc == 0].mean().item(),
+            "epe_synth": e[sc != 0].mean().item()}
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -274,8 +286,10 @@ def main():
     ap.add_argument("--stop-at", type=int, default=None, help="exit after this global step (smoke runs)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--iters", type=int, default=6, help="fixed K during training")
-    ap.add_argument("--lr", type=float, default=8e-4)
-    ap.add_argument("--warmup", type=int, default=300)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--warmup", type=int, default=200)
+    ap.add_argument("--aug-ramp", type=int, default=6000, help="augmentation probability ramps 0 → 1 over these steps")
+    ap.add_argument("--stage1", type=int, default=4000, help="steps on homography + layered pairs only")
     ap.add_argument("--wd", type=float, default=1e-4)
     ap.add_argument("--gamma", type=float, default=0.8)
     ap.add_argument("--w-conf", type=float, default=0.2)
@@ -339,7 +353,8 @@ def main():
     wr = csv.writer(logf)
     if new_log:
         wr.writerow(["step", "wall_s", "loss", "flow_loss", "conf_loss", "train_epe", "epe", "zero_epe", "epe_q1",
-                     "epe_q2", "epe_q3", "epe_q4", "epe_stop", "iters_stop", "within2", "s_per_step", "pairs_seen"])
+                     "epe_q2", "epe_q3", "epe_q4", "epe_stop", "iters_stop", "within2", "epe_scene", "epe_synth", "s_per_step",
+                     "pairs_seen"])
         logf.flush()
 
     consumed = next_chunk
@@ -366,7 +381,8 @@ def main():
         ev = evaluate(model, held, a.iters)
         wr.writerow([0, 0.0, "", "", "", "", f"{ev['epe']:.4f}", f"{ev['zero_epe']:.4f}", f"{ev['q1']:.4f}",
                      f"{ev['q2']:.4f}", f"{ev['q3']:.4f}", f"{ev['q4']:.4f}", f"{ev['epe_stop']:.4f}",
-                     f"{ev['iters_stop']:.2f}", f"{ev['within2']:.4f}", "", 0])
+                     f"{ev['iters_stop']:.2f}", f"{ev['within2']:.4f}", f"{ev['epe_scene']:.4f}",
+                     f"{ev['epe_synth']:.4f}", "", 0])
         logf.flush()
         log(f"step 0: held-out EPE {ev['epe']:.2f} px, zero-flow {ev['zero_epe']:.2f} px")
     while True:
@@ -374,14 +390,15 @@ def main():
             break
         take_chunks(block=False)
         t0 = time.time()
-        i1, i2, fl, vd, _ = buf.sample(a.batch, rng)
+        # curriculum: homography + layered pairs only (sources 1, 2) for the first --stage1 steps
+        i1, i2, fl, vd, _ = buf.sample(a.batch, rng, [1, 2] if step < a.stage1 else None)
         with prod.lock:
             prod.drawn += a.batch
         i1 = torch.from_numpy(i1.astype(np.float32))[:, None] / 255
         i2 = torch.from_numpy(i2.astype(np.float32))[:, None] / 255
         gt = torch.from_numpy(fl.copy())
         v = torch.from_numpy(vd.copy())[:, None].float()
-        i1, i2, gt, v = augment(i1, i2, gt, v, rng)
+        i1, i2, gt, v = augment(i1, i2, gt, v, rng, min(1.0, step / max(1, a.aug_ramp)))
         v = v * ((gt * cfg.downsample).norm(dim=1, keepdim=True) < MAX_FLOW_PX).float()
         for g in opt.param_groups:
             g["lr"] = lr_at(step, a)
@@ -407,9 +424,11 @@ def main():
             wr.writerow([step, f"{wall:.1f}", f"{acc['loss'] / n:.4f}", f"{acc['lf'] / n:.4f}", f"{acc['lc'] / n:.4f}",
                          f"{acc['epe'] / n:.4f}", f"{ev['epe']:.4f}", f"{ev['zero_epe']:.4f}", f"{ev['q1']:.4f}",
                          f"{ev['q2']:.4f}", f"{ev['q3']:.4f}", f"{ev['q4']:.4f}", f"{ev['epe_stop']:.4f}",
-                         f"{ev['iters_stop']:.2f}", f"{ev['within2']:.4f}", f"{acc['t'] / n:.3f}", consumed * a.chunk])
+                         f"{ev['iters_stop']:.2f}", f"{ev['within2']:.4f}", f"{ev['epe_scene']:.4f}",
+                         f"{ev['epe_synth']:.4f}", f"{acc['t'] / n:.3f}", consumed * a.chunk])
             logf.flush()
             log(f"step {step}: loss {acc['loss'] / n:.3f} train EPE {acc['epe'] / n:.2f} | held-out EPE {ev['epe']:.2f} "
+                f"(scene {ev['epe_scene']:.2f}, homography+layered {ev['epe_synth']:.2f}) "
                 f"(zero {ev['zero_epe']:.2f}, stop-rule {ev['epe_stop']:.2f} @ {ev['iters_stop']:.1f} it) q1..q4 "
                 f"{ev['q1']:.2f}/{ev['q2']:.2f}/{ev['q3']:.2f}/{ev['q4']:.2f} | {acc['t'] / n:.3f} s/step, "
                 f"chunks {consumed}, lr {lr_at(step, a):.2e}")

@@ -103,6 +103,52 @@ inline constexpr std::array<std::array<int, 2>, 16> kFastCircle = {{{3, 0}, {3, 
   return std::max(a, best_arc(-1)) - 1;
 }
 
+/// `fast_score` of up to 16 pixels at once (`ptrs[b]`, b < n; `out[b]` receives the score). The same
+/// arithmetic laid out lane by lane (16 int16 lanes per circle pixel), so that the compiler vectorises the
+/// min/max over corners with baseline SSE2; used where images have tens of thousands of corners.
+inline void fast_scores16(const std::uint8_t* const* ptrs, int n, std::ptrdiff_t step, int* out) {
+  constexpr int kLanes = 16;
+  using I16 = std::int16_t;
+  alignas(32) I16 d[25][kLanes];
+  std::ptrdiff_t ofs[16];
+  for (std::size_t k = 0; k < 16; ++k) ofs[k] = kFastCircle[k][1] * step + kFastCircle[k][0];
+  for (int b = 0; b < kLanes; ++b) {
+    const std::uint8_t* p = ptrs[b < n ? b : 0];
+    const int v = p[0];
+    for (std::size_t k = 0; k < 16; ++k) d[k][b] = static_cast<I16>(v - p[ofs[k]]);
+  }
+  for (std::size_t k = 16; k < 25; ++k) {
+    for (int b = 0; b < kLanes; ++b) d[k][b] = d[k - 16][b];
+  }
+  alignas(32) I16 a[kLanes], c[kLanes];
+  for (int b = 0; b < kLanes; ++b) {
+    a[b] = -1000;  // best (largest) min(d) over the arcs: A
+    c[b] = 1000;   // best (least) max(d) over the arcs: −B
+  }
+  for (std::size_t k = 0; k < 16; k += 2) {
+    alignas(32) I16 mn[kLanes], mx[kLanes];
+    for (int b = 0; b < kLanes; ++b) mn[b] = mx[b] = d[k + 1][b];
+    for (std::size_t m = k + 2; m <= k + 8; ++m) {
+      const I16* dm = d[m];
+      for (int b = 0; b < kLanes; ++b) {
+        mn[b] = dm[b] < mn[b] ? dm[b] : mn[b];
+        mx[b] = dm[b] > mx[b] ? dm[b] : mx[b];
+      }
+    }
+    const I16* d0 = d[k];
+    const I16* d9 = d[k + 9];
+    for (int b = 0; b < kLanes; ++b) {
+      const I16 lo0 = d0[b] < mn[b] ? d0[b] : mn[b], lo9 = d9[b] < mn[b] ? d9[b] : mn[b];
+      const I16 lo = lo0 > lo9 ? lo0 : lo9;
+      a[b] = lo > a[b] ? lo : a[b];
+      const I16 hi0 = d0[b] > mx[b] ? d0[b] : mx[b], hi9 = d9[b] > mx[b] ? d9[b] : mx[b];
+      const I16 hi = hi0 < hi9 ? hi0 : hi9;
+      c[b] = hi < c[b] ? hi : c[b];
+    }
+  }
+  for (int b = 0; b < n; ++b) out[b] = std::max<int>(a[b], -c[b]) - 1;
+}
+
 }  // namespace detail
 
 /// ORB-SLAM3's per-cell FAST, done literally: in each cell window of row `i`, cv::FAST with non-maximum
@@ -135,6 +181,7 @@ struct FastRowScratch {
   cv::Mat score;                      ///< FAST score of the corners found so far, strip coordinates (0: none)
   std::vector<std::vector<cv::Point>> cell_corners;
   std::vector<std::vector<cv::KeyPoint>> cell_out;
+  std::vector<char> want;  ///< cells a scan bins corners to
 };
 
 /// The same corners as `detect_fast_cells_row_reference`, bit for bit and in the same order, from one cv::FAST
@@ -149,9 +196,11 @@ struct FastRowScratch {
 /// here per cell, first at `ini_th`; cells where no corner survives are redone at `min_th`. Corners come out
 /// per cell in row-major order, as cv::FAST emits them. This replaces ORB-SLAM3's per-cell calls for speed only
 /// (the per-call overhead and the 6-px window overlaps cost more than the detection); tests/features checks it
-/// against the literal version on several images and threshold pairs.
+/// against the literal version on several images and threshold pairs. `dense_fraction`: the corner density
+/// (segment-test corners at `ini_th` per pixel of the middle cell's window) above which the row is done the
+/// literal way (faster there); it changes the cost, never the result.
 inline void detect_fast_cells_row(const cv::Mat& level, const FastCellGrid& g, int i, int ini_th, int min_th,
-                                  FastRowScratch& s, std::vector<cv::KeyPoint>& out) {
+                                  FastRowScratch& s, std::vector<cv::KeyPoint>& out, double dense_fraction = 0.02) {
   int y0 = 0, y1 = 0;
   if (!g.valid || !g.row_window(i, y0, y1)) return;
   constexpr int r = FastCellGrid::kRing;
@@ -177,22 +226,34 @@ inline void detect_fast_cells_row(const cv::Mat& level, const FastCellGrid& g, i
 
   // Segment-test corners of level columns [xa, xb) at `th`, scored and binned to the cells `want` selects
   // (cell j's interior is [3 + j·w, 3 + (j+1)·w) in strip coordinates).
-  auto scan = [&](int xa, int xb, int th, const std::vector<char>& want) {
-    const cv::Mat win = level(cv::Range(y0, y1), cv::Range(xa, xb));
-    cv::FAST(win, s.corners, th, false);
+  auto scan = [&](int xa, int xb, int th, const std::vector<char>& want, bool have_corners) {
+    if (!have_corners) cv::FAST(level(cv::Range(y0, y1), cv::Range(xa, xb)), s.corners, th, false);
+    const std::uint8_t* ptrs[16];
+    cv::Point pts[16];
+    int scores[16];
+    int n = 0;
+    auto flush = [&] {
+      detail::fast_scores16(ptrs, n, step, scores);
+      for (int b = 0; b < n; ++b) {
+        s.score.at<std::uint8_t>(pts[b].y, pts[b].x) = static_cast<std::uint8_t>(std::clamp(scores[b], 1, 255));
+      }
+      n = 0;
+    };
     for (const auto& kp : s.corners) {
       const int x = cvRound(kp.pt.x) + xa - x_begin, y = cvRound(kp.pt.y);  // strip coordinates
       const auto j = static_cast<std::size_t>(std::min((x - r) / g.w_cell, g.n_cols - 1));
       if (!want[j]) continue;
-      const int score = detail::fast_score(level.ptr<std::uint8_t>(y0 + y) + x_begin + x, step);
-      s.score.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::clamp(score, 1, 255));
       s.cell_corners[j].emplace_back(x, y);
+      ptrs[n] = level.ptr<std::uint8_t>(y0 + y) + x_begin + x;
+      pts[n] = {x, y};
+      if (++n == 16) flush();
     }
+    if (n > 0) flush();
   };
   // cv::FAST's suppression of cell j at `th`, from the scores; appends to s.cell_out[j].
   auto suppress = [&](int j, int th) {
     int x0 = 0, x1 = 0;
-    g.col_window(j, x0, x1);
+    (void)g.col_window(j, x0, x1);
     auto& pts = s.cell_corners[static_cast<std::size_t>(j)];
     auto& dst = s.cell_out[static_cast<std::size_t>(j)];
     // cv::FAST emits a window's corners row by row, left to right.
@@ -222,8 +283,22 @@ inline void detect_fast_cells_row(const cv::Mat& level, const FastCellGrid& g, i
     }
   };
 
-  std::vector<char> want(n_cols, 1);
-  scan(x_begin, x_end, ini_th, want);
+  // Dense rows (heavily textured images: thousands of corners per row) are cheaper the literal way, where
+  // OpenCV's vectorised scoring and suppression run inside each cell. The choice only affects speed (both ways
+  // give the same corners); it is made from the corner density of the middle cell's window.
+  {
+    int px0 = 0, px1 = 0;
+    if (g.col_window(g.n_cols / 2, px0, px1)) {
+      cv::FAST(level(cv::Range(y0, y1), cv::Range(px0, px1)), s.corners, ini_th, false);
+      if (static_cast<double>(s.corners.size()) > dense_fraction * (px1 - px0) * sh) {
+        detect_fast_cells_row_reference(level, g, i, ini_th, min_th, out);
+        return;
+      }
+    }
+  }
+  std::vector<char>& want = s.want;
+  want.assign(n_cols, 1);
+  scan(x_begin, x_end, ini_th, want, false);
   bool any_fallback = false;
   for (int j = 0; j < g.n_cols; ++j) {
     int x0 = 0, x1 = 0;
@@ -248,9 +323,9 @@ inline void detect_fast_cells_row(const cv::Mat& level, const FastCellGrid& g, i
       int k = j;
       while (k + 1 < g.n_cols && want[static_cast<std::size_t>(k + 1)]) ++k;
       int xa = 0, xb = 0, xk0 = 0, xk1 = 0;
-      g.col_window(j, xa, xb);
-      g.col_window(k, xk0, xk1);
-      scan(xa, xk1, min_th, want);
+      (void)g.col_window(j, xa, xb);
+      (void)g.col_window(k, xk0, xk1);
+      scan(xa, xk1, min_th, want, false);
       for (int c = j; c <= k; ++c) suppress(c, min_th);
       j = k + 1;
     }

@@ -2,6 +2,7 @@
 // flowslam/features: the keypoint type and the Features (keypoints + descriptors) an extractor returns.
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 #include <opencv2/core.hpp>

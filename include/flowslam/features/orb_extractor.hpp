@@ -143,11 +143,12 @@ struct OrbExtractorConfig {
 ///    OpenCV): for each level we hand cv::ORB *our* level image and the level's keypoints at level
 ///    coordinates with octave 0 and our angle. cv::ORB then builds a one-level "pyramid" that is that image
 ///    itself, pads it by reflect-101, blurs it with GaussianBlur 7×7 σ 2 and samples the rotated pattern at
-///    the keypoints, which is ORB-SLAM3's `computeDescriptors` on its blurred level, bit for bit. (Passing the
-///    full image with octaves set instead would make cv::ORB rebuild its own pyramid, with INTER_LINEAR_EXACT
-///    and `pow`-rounded scales, i.e. describe slightly different pixels than the ones we detected on, and it
-///    would cost a second pyramid.) The descriptors are therefore those of ORB-SLAM3 and of vocabularies
-///    trained on them, such as `ORBvoc.txt`. Keypoints lie ≥ 19 px inside their level, so cv::ORB's border
+///    the keypoints: the same computation as ORB-SLAM3's `computeDescriptors` on its blurred level (same blur
+///    and border, same pattern, same rounding of the rotated offsets, all of which ORB-SLAM3 took from OpenCV).
+///    (Passing the full image with octaves set instead would make cv::ORB rebuild its own pyramid, with
+///    INTER_LINEAR_EXACT and `pow`-rounded scales, i.e. describe slightly different pixels than the ones we
+///    detected on, and it would cost a second pyramid.) The descriptors are therefore compatible with
+///    ORB-SLAM3's and with vocabularies trained on them, such as `ORBvoc.txt`. Keypoints lie ≥ 19 px inside their level, so cv::ORB's border
 ///    filter (edge threshold 19) never drops one; `extract` asserts it. tests/features checks the level
 ///    semantics against cv::ORB's own octave handling.
 /// 6. Positions are scaled to level 0 (x·s(l)); `size` = 31·s(l), `octave` = l, `response` = FAST score.

@@ -33,7 +33,8 @@ struct QuadNode {
 };
 
 /// Splits `n` into its four quadrants (ORB-SLAM3 `ExtractorNode::DivideNode`): the split point is
-/// x0 + ceil(w/2), y0 + ceil(h/2); a candidate goes left when x < split x and up when y < split y.
+/// x0 + ceil(w/2), y0 + ceil(h/2); a candidate goes left when x < split x and up when y < split y. Children in
+/// the order upper left, upper right, lower left, lower right; each keeps the input order of its candidates.
 inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv::KeyPoint> cand) {
   const int half_x = static_cast<int>(std::ceil(static_cast<float>(n.x1 - n.x0) / 2.0f));
   const int half_y = static_cast<int>(std::ceil(static_cast<float>(n.y1 - n.y0) / 2.0f));
@@ -108,22 +109,20 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
     n_alive += n.alive ? 1 : 0;
   }
 
-  // Splits node `i`, appends its non-empty children, returns how many were added; `splittable` (optional) gets
-  // the indices of the children with more than one candidate.
+  // Splits node `i`, appends its non-empty children; `splittable` (optional) gets the indices of the children
+  // with more than one candidate.
   auto split = [&](std::size_t i, std::vector<std::size_t>* splittable) {
     auto children = detail::split_node(nodes[i], candidates);
     nodes[i].alive = false;
     nodes[i].keys = {};
-    std::size_t added = 0;
+    --n_alive;
     for (auto& ch : children) {
       if (ch.keys.empty()) continue;
       const bool more = ch.keys.size() > 1;
       nodes.push_back(std::move(ch));
-      ++added;
+      ++n_alive;
       if (more && splittable != nullptr) splittable->push_back(nodes.size() - 1);
     }
-    n_alive = n_alive - 1 + added;
-    return added;
   };
 
   std::vector<std::size_t> splittable, next_splittable, order;
@@ -144,9 +143,8 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
         const std::size_t prev = n_alive;
         order = splittable;
         // Most candidates first; ties: the node created first (ORB-SLAM3 compares addresses here).
-        std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-          return nodes[a].keys.size() > nodes[b].keys.size();
-        });
+        std::stable_sort(order.begin(), order.end(),
+                         [&](std::size_t a, std::size_t b) { return nodes[a].keys.size() > nodes[b].keys.size(); });
         next_splittable.clear();
         for (const std::size_t i : order) {
           split(i, &next_splittable);
