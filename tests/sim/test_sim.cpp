@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include "helpers.hpp"
+#include "support/temp_dir.hpp"
 
 namespace sim = flowslam::sim;
 using flowslam::SE3d;
@@ -14,12 +15,7 @@ using flowslam::Vec2d;
 using flowslam::Vec3d;
 
 namespace {
-std::filesystem::path temp_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() / ("flowslam_test_sim_" + name);
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
+std::filesystem::path temp_dir(const std::string& name) { return flowslam::testing::fresh_temp_dir("sim_" + name); }
 }  // namespace
 
 TEST_CASE("npy files round-trip with a 64-byte aligned NumPy 1.0 header", "[sim][npy]") {

@@ -10,18 +10,14 @@
 #include "flowslam/io/dataset/tartanair.hpp"
 #include "flowslam/io/settings.hpp"
 #include "helpers.hpp"
+#include "support/temp_dir.hpp"
 
 namespace sim = flowslam::sim;
 using flowslam::SE3d;
 using flowslam::Vec3d;
 
 namespace {
-std::filesystem::path temp_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() / ("flowslam_test_sim_" + name);
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
+std::filesystem::path temp_dir(const std::string& name) { return flowslam::testing::fresh_temp_dir("sim_" + name); }
 }  // namespace
 
 TEST_CASE("suites: the names of the issue, rates, cameras, unique seeds, unknown names throw", "[sim][suite]") {
