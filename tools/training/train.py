@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
 import math
 import os
 import shutil
@@ -34,6 +35,20 @@ from export import export  # noqa: E402
 
 HELDOUT_SEED = 7  # training chunk seeds are >= --seed-base (default 1000): never overlap
 MAX_FLOW_PX = 250.0  # full-resolution GT flow beyond this is ignored (RAFT uses 400 at its scale)
+
+
+def rss_mb() -> float:
+    """Resident set size of this process (Linux /proc), MB."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+
+
+def trim_heap() -> None:
+    """Returns freed heap pages to the OS (glibc malloc_trim): the 80 MB chunk loads fragment the heap."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except OSError:
+        pass
 
 
 def log(msg: str) -> None:
@@ -368,6 +383,7 @@ def main():
                 buf.add(load_chunk(d, cfg.downsample))
                 shutil.rmtree(d, ignore_errors=True)
                 consumed = int(name.split("_")[1]) + 1
+                trim_heap()
             if buf.n > 0 or not block:
                 return
             time.sleep(0.5)
@@ -431,7 +447,7 @@ def main():
                 f"(scene {ev['epe_scene']:.2f}, homography+layered {ev['epe_synth']:.2f}) "
                 f"(zero {ev['zero_epe']:.2f}, stop-rule {ev['epe_stop']:.2f} @ {ev['iters_stop']:.1f} it) q1..q4 "
                 f"{ev['q1']:.2f}/{ev['q2']:.2f}/{ev['q3']:.2f}/{ev['q4']:.2f} | {acc['t'] / n:.3f} s/step, "
-                f"chunks {consumed}, lr {lr_at(step, a):.2e}")
+                f"chunks {consumed}, lr {lr_at(step, a):.2e}, rss {rss_mb():.0f} MB")
             acc = {k_: 0.0 for k_ in acc}
             acc["n"] = 0
         if now - last_ckpt > a.ckpt_min * 60:
