@@ -47,6 +47,16 @@ template <typename S> inline Mat3<S> se3_q_matrix(const Vec3<S>& rho, const Vec3
   return S(0.5) * p + c1 * (fp + pf + fpf) + c2 * (f * fp + pf * f - S(3) * fpf) + c3 * (fpf * f + f * fpf);
 }
 
+/// The 6×6 block-upper-triangular [D, U; 0, D] shared by SE(3)'s adjoint, small adjoint and right Jacobians.
+template <typename S> inline Mat6<S> se3_block_matrix(const Mat3<S>& diagonal, const Mat3<S>& upper) {
+  Mat6<S> m;
+  m.template topLeftCorner<3, 3>() = diagonal;
+  m.template topRightCorner<3, 3>() = upper;
+  m.template bottomLeftCorner<3, 3>().setZero();
+  m.template bottomRightCorner<3, 3>() = diagonal;
+  return m;
+}
+
 }  // namespace detail
 
 /// Rigid-body transform T = (R, t) acting as T·p = R p + t; right perturbation T·Exp(δ).
@@ -183,12 +193,7 @@ template <typename S> class SE3 {
   /// Ad_T = [R, [t]× R; 0, R], so that T·Exp(δ) = Exp(Ad_T δ)·T ([Solà] eq. 178).
   [[nodiscard]] Adjoint adjoint() const {
     const Mat3<S> r = so3_.matrix();
-    Adjoint ad;
-    ad.template topLeftCorner<3, 3>() = r;
-    ad.template topRightCorner<3, 3>() = SO3<S>::hat(t_) * r;
-    ad.template bottomLeftCorner<3, 3>().setZero();
-    ad.template bottomRightCorner<3, 3>() = r;
-    return ad;
+    return detail::se3_block_matrix<S>(r, SO3<S>::hat(t_) * r);
   }
 
   /// τ^ = [[φ]× ρ; 0 0] (4×4).
@@ -207,38 +212,21 @@ template <typename S> class SE3 {
 
   /// ad_τ = [[φ]×, [ρ]×; 0, [φ]×]: vee([τ^, δ^]) = ad_τ δ ([Solà] eq. 178 with Ad = exp(ad)).
   static Adjoint small_adjoint(const Tangent& tau) {
-    const Mat3<S> f = SO3<S>::hat(tau.template tail<3>());
-    Adjoint ad;
-    ad.template topLeftCorner<3, 3>() = f;
-    ad.template topRightCorner<3, 3>() = SO3<S>::hat(tau.template head<3>());
-    ad.template bottomLeftCorner<3, 3>().setZero();
-    ad.template bottomRightCorner<3, 3>() = f;
-    return ad;
+    return detail::se3_block_matrix<S>(SO3<S>::hat(tau.template tail<3>()), SO3<S>::hat(tau.template head<3>()));
   }
 
   /// Jr(τ) = [Jr(φ), Q(−ρ, −φ); 0, Jr(φ)] ([Solà] eq. 179a).
   static Jacobian right_jacobian(const Tangent& tau) {
     const Vec3<S> rho = tau.template head<3>();
     const Vec3<S> phi = tau.template tail<3>();
-    const Mat3<S> jr = SO3<S>::right_jacobian(phi);
-    Jacobian j;
-    j.template topLeftCorner<3, 3>() = jr;
-    j.template topRightCorner<3, 3>() = detail::se3_q_matrix<S>(-rho, -phi);
-    j.template bottomLeftCorner<3, 3>().setZero();
-    j.template bottomRightCorner<3, 3>() = jr;
-    return j;
+    return detail::se3_block_matrix<S>(SO3<S>::right_jacobian(phi), detail::se3_q_matrix<S>(-rho, -phi));
   }
   /// Jr⁻¹(τ) = [Jr⁻¹(φ), −Jr⁻¹(φ) Q(−ρ, −φ) Jr⁻¹(φ); 0, Jr⁻¹(φ)] (block inverse of eq. 179a).
   static Jacobian right_jacobian_inverse(const Tangent& tau) {
     const Vec3<S> rho = tau.template head<3>();
     const Vec3<S> phi = tau.template tail<3>();
     const Mat3<S> jr_inv = SO3<S>::right_jacobian_inverse(phi);
-    Jacobian j;
-    j.template topLeftCorner<3, 3>() = jr_inv;
-    j.template topRightCorner<3, 3>() = -jr_inv * detail::se3_q_matrix<S>(-rho, -phi) * jr_inv;
-    j.template bottomLeftCorner<3, 3>().setZero();
-    j.template bottomRightCorner<3, 3>() = jr_inv;
-    return j;
+    return detail::se3_block_matrix<S>(jr_inv, -jr_inv * detail::se3_q_matrix<S>(-rho, -phi) * jr_inv);
   }
   /// Jl(τ) = Jr(−τ) ([Solà] eq. 179b).
   static Jacobian left_jacobian(const Tangent& tau) { return right_jacobian(-tau); }
