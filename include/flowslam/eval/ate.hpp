@@ -106,15 +106,16 @@ struct AbsoluteErrors {
 /// Position-only alignment cannot fix the roll about a nearly straight path; this rotation can (docs/evaluation.md).
 [[nodiscard]] inline Mat3d fit_rotation_to_orientations(const PairedPoses& pairs) {
   Mat3d sum = Mat3d::Zero();
-  std::vector<Mat3d> A(pairs.size());
+  std::vector<SO3d> A;
+  A.reserve(pairs.size());
   for (std::size_t k = 0; k < pairs.size(); ++k) {
-    A[k] = pairs.gt[k].so3().matrix() * pairs.est[k].so3().matrix().transpose();
-    sum += A[k];
+    A.push_back(pairs.gt[k].so3() * pairs.est[k].so3().inverse());
+    sum += A.back().matrix();
   }
   SO3d R = SO3d::from_matrix(sum);  // chordal L2 mean: the projection of Σ A_k onto SO(3)
   for (int it = 0; it < 50; ++it) {
     Vec3d delta = Vec3d::Zero();
-    for (const Mat3d& Ak : A) delta += (R.inverse() * SO3d::from_matrix(Ak)).log();
+    for (const SO3d& Ak : A) delta += (R.inverse() * Ak).log();
     delta /= static_cast<double>(A.size());
     R = R * SO3d::exp(delta);
     if (delta.norm() < 1e-13) break;

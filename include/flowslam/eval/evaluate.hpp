@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "flowslam/core/error.hpp"
@@ -99,6 +100,20 @@ struct EvaluationReport {
   PairedPoses pairs;                           ///< the associated poses (estimate not aligned)
 };
 
+/// Rows [b, e) of a trajectory, every per-pose field included.
+[[nodiscard]] inline Trajectory slice_trajectory(const Trajectory& t, std::size_t b, std::size_t e) {
+  const auto slice = [b, e](const auto& v) {
+    using V = std::decay_t<decltype(v)>;
+    return v.empty() ? V{} : V(v.begin() + static_cast<std::ptrdiff_t>(b), v.begin() + static_cast<std::ptrdiff_t>(e));
+  };
+  Trajectory out;
+  out.poses = slice(t.poses);
+  out.file_rotations = slice(t.file_rotations);
+  out.stamps_ns = slice(t.stamps_ns);
+  out.stamps_s = t.stamps_s.size() == t.stamps_ns.size() ? slice(t.stamps_s) : std::vector<double>{};
+  return out;
+}
+
 /// The ground truth restricted to [start, end).
 [[nodiscard]] inline Trajectory slice_ground_truth(const Trajectory& gt, const EvaluationConfig& config,
                                                    std::size_t* first_index = nullptr) {
@@ -106,19 +121,7 @@ struct EvaluationReport {
   const std::size_t e = config.end ? config.end->resolve(gt) : gt.size();
   if (b >= e) throw Error("the evaluation range [start, end) selects no ground-truth pose");
   if (first_index != nullptr) *first_index = b;
-  Trajectory out;
-  out.poses.assign(gt.poses.begin() + static_cast<std::ptrdiff_t>(b), gt.poses.begin() + static_cast<std::ptrdiff_t>(e));
-  if (!gt.file_rotations.empty()) {
-    out.file_rotations.assign(gt.file_rotations.begin() + static_cast<std::ptrdiff_t>(b),
-                              gt.file_rotations.begin() + static_cast<std::ptrdiff_t>(e));
-  }
-  if (gt.has_timestamps()) {
-    out.stamps_ns.assign(gt.stamps_ns.begin() + static_cast<std::ptrdiff_t>(b),
-                         gt.stamps_ns.begin() + static_cast<std::ptrdiff_t>(e));
-    const std::vector<double> s = gt.seconds();
-    out.stamps_s.assign(s.begin() + static_cast<std::ptrdiff_t>(b), s.begin() + static_cast<std::ptrdiff_t>(e));
-  }
-  return out;
+  return slice_trajectory(gt, b, e);
 }
 
 /// Pairs `est` with `gt` (already sliced) by the configured method.
@@ -182,20 +185,15 @@ inline TimestampNs median_step(const std::vector<TimestampNs>& t) {
   const bool by_row = config.association == AssociationMethod::row;
   std::size_t first = 0;
   const Trajectory gt = slice_ground_truth(gt_full, config, &first);
-  Trajectory est = est_full;
+  Trajectory est_sliced;
   if (by_row && (config.start || config.end)) {
     // Row pairing applies the same index range to the estimate.
     if (est_full.size() != gt_full.size()) {
       (void)associate_by_row(est_full.size(), gt_full.size());  // throws with the counts
     }
-    est.poses.assign(est_full.poses.begin() + static_cast<std::ptrdiff_t>(first),
-                     est_full.poses.begin() + static_cast<std::ptrdiff_t>(first + gt.size()));
-    est.stamps_ns.clear();
-    if (!est_full.file_rotations.empty()) {
-      est.file_rotations.assign(est_full.file_rotations.begin() + static_cast<std::ptrdiff_t>(first),
-                                est_full.file_rotations.begin() + static_cast<std::ptrdiff_t>(first + gt.size()));
-    }
+    est_sliced = slice_trajectory(est_full, first, first + gt.size());
   }
+  const Trajectory& est = by_row && (config.start || config.end) ? est_sliced : est_full;
   rep.n_gt = gt.size();
   rep.n_est = est.size();
   const Association assoc = associate(est, gt, config);
@@ -231,9 +229,10 @@ inline TimestampNs median_step(const std::vector<TimestampNs>& t) {
   const std::vector<double> lengths = config.relative_lengths.empty()
                                           ? rpg_default_lengths(distances_from_start(gt.poses).back())
                                           : config.relative_lengths;
+  const std::vector<double> paired_gt_distances = distances_from_start(rep.pairs.gt);
   for (const double L : lengths) {
     if (!(L > 0.0)) continue;
-    const SubTrajectoryErrors sub = rpg_relative_errors(rep.pairs, L, rep.scale);
+    const SubTrajectoryErrors sub = rpg_relative_errors(rep.pairs, paired_gt_distances, L, rep.scale);
     rep.relative.push_back(RelativeErrorSummary{L, compute_statistics(sub.trans), compute_statistics(sub.trans_perc),
                                                 compute_statistics(sub.rot_deg)});
   }

@@ -164,10 +164,13 @@ struct SubTrajectoryErrors {
 ///  - T_err = (T_gt,k⁻¹ T_gt,c)⁻¹ · (T_est,k⁻¹ T_est,c) with the estimate's relative translation times `scale`;
 ///    its translation norm and rotation angle are frame-independent, so rpg's final change of frame is omitted.
 /// Fewer than 2 samples give an empty result (rpg: "Too few samples! Will not compute.").
-[[nodiscard]] inline SubTrajectoryErrors rpg_relative_errors(const PairedPoses& paired, double length, double scale) {
+/// `gt_distances` = distances_from_start(paired.gt), computed once by the caller for all lengths.
+[[nodiscard]] inline SubTrajectoryErrors rpg_relative_errors(const PairedPoses& paired,
+                                                             const std::vector<double>& gt_distances, double length,
+                                                             double scale) {
   SubTrajectoryErrors out;
   out.length = length;
-  const std::vector<double> dist = distances_from_start(paired.gt);
+  const std::vector<double>& dist = gt_distances;
   const double max_diff = 0.2 * length;
   const std::size_t n = dist.size();
   std::vector<std::size_t> ends;

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "flowslam/core/error.hpp"
+#include "flowslam/eval/rpe.hpp"
 #include "flowslam/geometry/se3.hpp"
 #include "flowslam/version.hpp"
 
@@ -52,8 +53,7 @@ struct TartanAirKittiScore {
     score.rescale = static_cast<double>(count) / sum;
     for (auto& T : est) T = SE3d(T.so3(), score.rescale * T.translation());
   }
-  std::vector<double> dist(n, 0.0);
-  for (std::size_t k = 1; k < n; ++k) dist[k] = dist[k - 1] + (gt[k - 1].translation() - gt[k].translation()).norm();
+  const std::vector<double> dist = distances_from_start(gt);
 
   double rot_sum_over_lengths = 0.0, trans_sum_over_lengths = 0.0;
   for (const double L : {5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0}) {
