@@ -29,6 +29,20 @@
 #include "flowslam/eval/evaluate.hpp"
 #include "flowslam/eval/tartanair_kitti.hpp"
 
+#include "flowslam/features/orb_extractor.hpp"
+#include "flowslam/features/vocabulary.hpp"
+
+#include "flowslam/nn/nn.hpp"
+#include "flowslam/flow/dis_flow.hpp"
+#include "flowslam/flow/flow_estimator.hpp"
+#include "flowslam/flow/flow_gru.hpp"
+
+#include "flowslam/backend/ceres/ceres_backend.hpp"
+#include "flowslam/frontend/orb_matching.hpp"
+#include "flowslam/map/map.hpp"
+#include "flowslam/pipeline/presets.hpp"
+#include "flowslam/pipeline/runner.hpp"
+
 #include "flowslam/sim/sim.hpp"
 
 #include "flowslam/viz/trajectory_plot.hpp"

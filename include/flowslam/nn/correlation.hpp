@@ -15,6 +15,15 @@
 
 FLOWSLAM_BEGIN_NAMESPACE
 
+/// Where `CorrPyramid::lookup` places the query on a pooled level ℓ.
+enum class CorrLookupAlignment {
+  /// RAFT/DROID: q = coords / 2^ℓ (pooled pixel j treated as sitting at 2^ℓ·j; needed for their weights).
+  kRaft,
+  /// Pixel-centre mapping: q = (coords + ½) / 2^ℓ − ½, the true position on the pooled grid (flowslam's FlowGRU,
+  /// tools/training/flowgru.py `corr_lookup`).
+  kPixelCentre,
+};
+
 /// The all-pairs correlation pyramid of RAFT (Teed & Deng, ECCV 2020, §3.2, `core/corr.py` `CorrBlock`) and
 /// DROID-SLAM (`modules/corr.py`).
 ///
@@ -29,7 +38,8 @@ FLOWSLAM_BEGIN_NAMESPACE
 /// each source pixel's current match in level-0 target pixels, with integer values at pixel centres (x = 0 is the
 /// centre of column 0; RAFT's `coords_grid`, i.e. `grid_sample` with align_corners = True). At level ℓ the query is
 /// coords / 2^ℓ — exactly RAFT's `centroid_lvl = coords / 2**i`, which treats pooled pixel j as sitting at 2^ℓ·j,
-/// not at its true centre 2^ℓ·j + (2^ℓ − 1)/2 (a quirk kept for weight compatibility). Around the query, the
+/// not at its true centre 2^ℓ·j + (2^ℓ − 1)/2 (a quirk kept for weight compatibility); `lookup(...,
+/// CorrLookupAlignment::kPixelCentre)` queries (coords + ½)/2^ℓ − ½ instead (flowslam's FlowGRU). Around the query, the
 /// (2r+1)² offsets (dx, dy) ∈ [−r, r]² are sampled bilinearly, samples outside the target grid counting 0.
 /// Output channel ℓ·(2r+1)² + (dx + r)·(2r+1) + (dy + r): x-offset-major, as RAFT's `meshgrid(dy, dx)` stacking
 /// and DROID's `corr_index_forward` kernel both produce.
@@ -88,8 +98,10 @@ class CorrPyramid {
     return static_cast<Index>(num_levels()) * (2 * radius + 1) * (2 * radius + 1);
   }
 
-  /// out (L·(2r+1)², H1, W1) = the bilinear window samples around `coords` (2, H1, W1) (see the class comment).
-  void lookup(ConstTensorView3<S> coords, int radius, Tensor3<S>& out, ThreadPool* pool = nullptr) const {
+  /// out (L·(2r+1)², H1, W1) = the bilinear window samples around `coords` (2, H1, W1) (see the class comment);
+  /// `alignment` selects the query position on the pooled levels (level 0 is the same for both).
+  void lookup(ConstTensorView3<S> coords, int radius, Tensor3<S>& out, ThreadPool* pool = nullptr,
+              CorrLookupAlignment alignment = CorrLookupAlignment::kRaft) const {
     if (levels_.empty()) throw Error("CorrPyramid::lookup before build");
     if (coords.dimension(0) != 2 || coords.dimension(1) != h1_ || coords.dimension(2) != w1_)
       throw Error("CorrPyramid::lookup: coords " + shape_string(coords) + " must be (2, " + std::to_string(h1_) + ", " +
@@ -106,9 +118,14 @@ class CorrPyramid {
         for (int l = 0; l < num_levels(); ++l) {
           const Tensor3<S>& lv = levels_[static_cast<std::size_t>(l)];
           const S inv = S(1) / static_cast<S>(Index{1} << l);
-          sample_window(lv.data() + p * lv.dimension(1) * lv.dimension(2), lv.dimension(1), lv.dimension(2),
-                        coords.data()[p] * inv, coords.data()[n1 + p] * inv, radius,
-                        out.data() + (static_cast<Index>(l) * win) * n1 + p, n1);
+          S qx = coords.data()[p] * inv;
+          S qy = coords.data()[n1 + p] * inv;
+          if (alignment == CorrLookupAlignment::kPixelCentre) {
+            qx = (coords.data()[p] + S(0.5)) * inv - S(0.5);
+            qy = (coords.data()[n1 + p] + S(0.5)) * inv - S(0.5);
+          }
+          sample_window(lv.data() + p * lv.dimension(1) * lv.dimension(2), lv.dimension(1), lv.dimension(2), qx, qy,
+                        radius, out.data() + (static_cast<Index>(l) * win) * n1 + p, n1);
         }
       }
     });

@@ -1,0 +1,469 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// flowslam/flow: FlowGRUNet, the C++ FlowGRU flow network (tools/training/flowgru.py) on the nn/ Eigen kernels.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "flowslam/core/detail/json.hpp"
+#include "flowslam/core/error.hpp"
+#include "flowslam/flow/flow_estimator.hpp"
+#include "flowslam/flow/flow_field.hpp"
+#include "flowslam/nn/correlation.hpp"
+#include "flowslam/nn/layers/activations.hpp"
+#include "flowslam/nn/layers/conv2d.hpp"
+#include "flowslam/nn/safetensors.hpp"
+#include "flowslam/nn/tensor.hpp"
+#include "flowslam/nn/thread_pool.hpp"
+#include "flowslam/version.hpp"
+
+FLOWSLAM_BEGIN_NAMESPACE
+
+/// Hyper-parameters of a FlowGRU network, `FlowGRUConfig` of tools/training/flowgru.py (stored as JSON in the
+/// weight file's `__metadata__["config"]`). Defaults: FlowGRU-S.
+struct FlowGRUConfig {
+  std::string name = "flowgru_s";
+  std::array<Index, 3> widths{16, 16, 32};  ///< e1, e2, e3/e4 channels
+  Index feat_dim = 32;                      ///< D, matching features
+  Index hidden_dim = 32;
+  Index context_dim = 16;
+  Index corr_enc = 32;
+  Index flow_enc = 16;
+  Index motion_dim = 32;                    ///< motion features including the 2 raw flow channels
+  Index head_dim = 32;
+  int levels = 3;
+  int radius = 3;
+  int downsample = 2;                       ///< box downsampling of the full-resolution frame
+
+  /// Full-resolution pixels per grid cell (8 · downsample).
+  [[nodiscard]] int scale() const noexcept { return 8 * downsample; }
+  [[nodiscard]] Index corr_channels() const noexcept { return levels * (2 * radius + 1) * (2 * radius + 1); }
+};
+
+/// Inference settings of FlowGRUNet.
+struct FlowGRUOptions {
+  /// Iteration cap (the paper's 20, §III of "Why does Deep Learning Improve Visual SLAM?").
+  int max_iterations = 20;
+  /// Stop after the iteration whose mean revision ‖Δ‖ is below this, in full-resolution px (the paper's 0.0625 cells
+  /// of an 8-px grid; flowgru.py STOP_PX). With `stop_rule = false` exactly `max_iterations` are run.
+  double stop_px = 0.5;
+  bool stop_rule = true;
+  /// Optional pool (not owned) for the kernels; null = the calling thread only (the default).
+  ThreadPool* pool = nullptr;
+};
+
+namespace detail {
+/// One output position of PyTorch's bilinear `F.interpolate(scale_factor = f, align_corners = False)`:
+/// src = max((u + ½)/f − ½, 0), i0 = ⌊src⌋, i1 = min(i0 + 1, n − 1), weight of i1 = src − i0.
+struct UpsampleTap {
+  Index i0 = 0;
+  Index i1 = 0;
+  float w1 = 0.0f;
+};
+inline std::vector<UpsampleTap> upsample_taps(Index in, Index factor) {
+  std::vector<UpsampleTap> taps(static_cast<std::size_t>(in * factor));
+  const float inv = 1.0f / static_cast<float>(factor);
+  for (Index u = 0; u < in * factor; ++u) {
+    const float src = std::max((static_cast<float>(u) + 0.5f) * inv - 0.5f, 0.0f);
+    const Index i0 = std::min(static_cast<Index>(src), in - 1);
+    taps[static_cast<std::size_t>(u)] = {i0, std::min(i0 + 1, in - 1), src - static_cast<float>(i0)};
+  }
+  return taps;
+}
+/// dst (H × W) = value_scale · bilinear upsampling of src (h × w) with precomputed taps.
+inline void upsample_plane(const float* src, Index w, const std::vector<UpsampleTap>& tx,
+                           const std::vector<UpsampleTap>& ty, float value_scale, float* dst) {
+  const auto W = static_cast<Index>(tx.size());
+  for (std::size_t oy = 0; oy < ty.size(); ++oy) {
+    const UpsampleTap& t = ty[oy];
+    const float* r0 = src + t.i0 * w;
+    const float* r1 = src + t.i1 * w;
+    const float wy1 = t.w1;
+    const float wy0 = 1.0f - wy1;
+    float* d = dst + static_cast<Index>(oy) * W;
+    for (Index ox = 0; ox < W; ++ox) {
+      const UpsampleTap& s = tx[static_cast<std::size_t>(ox)];
+      const float wx1 = s.w1;
+      const float wx0 = 1.0f - wx1;
+      d[ox] = value_scale * (wy0 * (wx0 * r0[s.i0] + wx1 * r0[s.i1]) + wy1 * (wx0 * r1[s.i0] + wx1 * r1[s.i1]));
+    }
+  }
+}
+}  // namespace detail
+
+/// FlowGRU (flowslam's small RAFT/DROID-style flow network; architecture: tools/training/flowgru.py and
+/// docs/training.md "Architecture spec", design: ../shared/docs/reference/flow-network.md §3), computed exactly as
+/// the PyTorch definition computes it, on the nn/ kernels (im2col + Eigen GEBP GEMM, CorrPyramid).
+///
+/// Per frame (`prepare`): box-downsample the 8-bit gray frame by `downsample`, x = 2·g/255 − 1, encoder e1–e4 →
+/// unit-norm matching features (D × H/8·ds) and the context split (hidden0 = tanh, context = ReLU); computed for every
+/// frame so that it can be a source or a target. Per pair (`estimate`): all-pairs correlation √D·f1ᵀf2, a pyramid
+/// of `levels` 2×2-pooled levels, the pixel-centre lookup of radius r (CorrLookupAlignment::kPixelCentre), then
+/// ConvGRU iterations from the null-flow prior (coords1 = coords0) until the mean revision is below `stop_px` or
+/// `max_iterations`, and bilinear upsampling to full resolution (align_corners = False). Confidence per axis:
+/// c = exp(−b/b0), b = exp(clamp(log b, −3, 5)) the predicted Laplace scale of the error in px and b0 = 2/ln(1/0.3),
+/// so c > 0.3 ⟺ b < 2 px (flowgru.py `confidence_from_logb`).
+///
+/// After the first pair of a given size, `prepare(gray, out)` and `estimate(from, to, out)` allocate nothing (all
+/// buffers are members or come from the Workspace); one thread unless a pool is given.
+class FlowGRUNet {
+ public:
+  using Scalar = float;
+  static constexpr float kLogBMin = -3.0f;  ///< flowgru.py LOGB_MIN
+  static constexpr float kLogBMax = 5.0f;   ///< flowgru.py LOGB_MAX
+  static constexpr float kNormEps = 1e-6f;  ///< flowgru.py NORM_EPS
+  /// b0 = 2 / ln(1/0.3) px: c = 0.3 ⟺ b = 2 px (the paper's local-mapping confidence gate).
+  static inline const float kB0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
+
+  /// What `prepare` computes for one frame: matching features and the context split on the 1/(8·ds) grid.
+  struct FrameFeatures {
+    int width = 0;   ///< full-resolution size of the frame
+    int height = 0;
+    Tensor3<float> fmap;     ///< (D, h, w), unit norm per cell
+    Tensor3<float> hidden0;  ///< (hidden, h, w), tanh
+    Tensor3<float> context;  ///< (context, h, w), ReLU
+  };
+
+  FlowGRUNet() = default;
+  FlowGRUNet(const FlowGRUNet&) = delete;
+  FlowGRUNet& operator=(const FlowGRUNet&) = delete;
+
+  /// Loads the weights (and the config from `__metadata__["config"]`, FlowGRU-S when absent) from a safetensors
+  /// file written by tools/training/export.py; every tensor's shape is checked (a clear error names the tensor).
+  explicit FlowGRUNet(const std::filesystem::path& weights, FlowGRUOptions options = {})
+      : FlowGRUNet(SafeTensors::load(weights), options) {}
+  explicit FlowGRUNet(const SafeTensors& file, FlowGRUOptions options = {}) : options_(options), ws_(options.pool) {
+    cfg_ = parse_config(file);
+    load(file);
+    revisions_.reserve(static_cast<std::size_t>(std::max(options_.max_iterations, 1)) + 1);
+  }
+
+  [[nodiscard]] const FlowGRUConfig& config() const noexcept { return cfg_; }
+  [[nodiscard]] const FlowGRUOptions& options() const noexcept { return options_; }
+  /// Changes the iteration settings (the pool is fixed at construction).
+  void set_iterations(int max_iterations, bool stop_rule, double stop_px = 0.5) {
+    if (max_iterations < 1) throw Error("FlowGRUNet: max_iterations must be ≥ 1");
+    options_.max_iterations = max_iterations;
+    options_.stop_rule = stop_rule;
+    options_.stop_px = stop_px;
+    revisions_.reserve(static_cast<std::size_t>(max_iterations) + 1);
+  }
+  /// Training step recorded in the file's metadata (−1 when absent).
+  [[nodiscard]] long step() const noexcept { return step_; }
+
+  /// Encodes one 8-bit gray frame; its size must be a multiple of 8·downsample (640×480 for FlowGRU-S ✓).
+  [[nodiscard]] FrameFeatures prepare(const GrayImageView& gray) {
+    FrameFeatures f;
+    prepare(gray, f);
+    return f;
+  }
+  void prepare(const GrayImageView& gray, FrameFeatures& out) {
+    if (gray.empty()) throw Error("FlowGRUNet::prepare: empty image");
+    const int m = cfg_.scale();
+    if (gray.width % m != 0 || gray.height % m != 0)
+      throw Error("FlowGRUNet::prepare: a " + std::to_string(gray.width) + "×" + std::to_string(gray.height) +
+                  " frame is not a multiple of " + std::to_string(m) + " px (8 × downsample " +
+                  std::to_string(cfg_.downsample) + ")");
+    const int ds = cfg_.downsample;
+    const Index hin = gray.height / ds;
+    const Index win = gray.width / ds;
+    ensure_shape(input_, 1, hin, win);
+    // flowgru.prepare_input: g = u8/255 (float32), avg_pool2d(g, ds), x = 2g − 1.
+    const float inv_area = 1.0f / static_cast<float>(ds * ds);
+    for (Index y = 0; y < hin; ++y) {
+      for (Index x = 0; x < win; ++x) {
+        float sum = 0.0f;
+        for (int i = 0; i < ds; ++i)
+          for (int j = 0; j < ds; ++j)
+            sum += static_cast<float>(gray.at(static_cast<int>(x) * ds + j, static_cast<int>(y) * ds + i)) / 255.0f;
+        input_(0, y, x) = 2.0f * (sum * inv_area) - 1.0f;
+      }
+    }
+    e1_.forward(cview(input_), t1_, ws_);
+    e2_.forward(cview(t1_), t2_, ws_);
+    e3_.forward(cview(t2_), t3_, ws_);
+    e4_.forward(cview(t3_), t4_, ws_);
+    {  // y = ReLU(y + e4(y))
+      Eigen::Map<Eigen::ArrayXf> a(t4_.data(), t4_.size());
+      a = (a + Eigen::Map<const Eigen::ArrayXf>(t3_.data(), t3_.size())).max(0.0f);
+    }
+    const Index gh = t4_.dimension(1);
+    const Index gw = t4_.dimension(2);
+    const Index n = gh * gw;
+    fhead_.forward(cview(t4_), out.fmap, ws_);
+    {  // f / max(‖f‖₂, eps) per cell
+      norm_.resize(static_cast<std::size_t>(n));
+      std::fill(norm_.begin(), norm_.end(), 0.0f);
+      float* f = out.fmap.data();
+      for (Index d = 0; d < cfg_.feat_dim; ++d)
+        for (Index p = 0; p < n; ++p) norm_[static_cast<std::size_t>(p)] += f[d * n + p] * f[d * n + p];
+      for (Index p = 0; p < n; ++p) norm_[static_cast<std::size_t>(p)] = 1.0f / std::max(std::sqrt(norm_[static_cast<std::size_t>(p)]), kNormEps);
+      for (Index d = 0; d < cfg_.feat_dim; ++d)
+        for (Index p = 0; p < n; ++p) f[d * n + p] *= norm_[static_cast<std::size_t>(p)];
+    }
+    chead_.forward(cview(t4_), tc_, ws_);
+    ensure_shape(out.hidden0, cfg_.hidden_dim, gh, gw);
+    ensure_shape(out.context, cfg_.context_dim, gh, gw);
+    const Index hn = cfg_.hidden_dim * n;
+    Eigen::Map<Eigen::ArrayXf>(out.hidden0.data(), hn) = Eigen::Map<const Eigen::ArrayXf>(tc_.data(), hn).tanh();
+    Eigen::Map<Eigen::ArrayXf>(out.context.data(), cfg_.context_dim * n) =
+        Eigen::Map<const Eigen::ArrayXf>(tc_.data() + hn, cfg_.context_dim * n).max(0.0f);
+    out.width = gray.width;
+    out.height = gray.height;
+  }
+
+  /// Flow `from` → `to` (see the class comment).
+  [[nodiscard]] FlowField estimate(const FrameFeatures& from, const FrameFeatures& to) {
+    FlowField f;
+    estimate(from, to, f);
+    return f;
+  }
+  void estimate(const FrameFeatures& from, const FrameFeatures& to, FlowField& out) {
+    if (from.width != to.width || from.height != to.height || from.fmap.size() == 0 || to.fmap.size() == 0)
+      throw Error("FlowGRUNet::estimate: frames of different sizes (or unprepared features): " +
+                  std::to_string(from.width) + "×" + std::to_string(from.height) + " vs " + std::to_string(to.width) +
+                  "×" + std::to_string(to.height));
+    run_grid(from, to);
+    // Full resolution: bilinear (align_corners = False) upsampling of scale·flow and of log b.
+    const Index gh = from.fmap.dimension(1);
+    const Index gw = from.fmap.dimension(2);
+    if (taps_x_.size() != static_cast<std::size_t>(from.width) || taps_y_.size() != static_cast<std::size_t>(from.height)) {
+      taps_x_ = detail::upsample_taps(gw, cfg_.scale());
+      taps_y_ = detail::upsample_taps(gh, cfg_.scale());
+    }
+    out.resize(from.width, from.height);
+    out.iterations = iterations_;
+    const std::size_t plane = out.plane();
+    const auto s = static_cast<float>(cfg_.scale());
+    for (Index c = 0; c < 2; ++c) {
+      detail::upsample_plane(flow_grid_.data() + c * gh * gw, gw, taps_x_, taps_y_, s, out.flow.data() + c * plane);
+      detail::upsample_plane(log_b_grid_.data() + c * gh * gw, gw, taps_x_, taps_y_, 1.0f,
+                             out.confidence.data() + c * plane);
+    }
+    Eigen::Map<Eigen::ArrayXf> c(out.confidence.data(), static_cast<Index>(2 * plane));
+    c = (c.max(kLogBMin).min(kLogBMax).exp() * (-1.0f / kB0)).exp();
+  }
+
+  /// Grid outputs of the last `estimate`: flow in cells (2, h, w), log b (2, h, w), the hidden state.
+  [[nodiscard]] const Tensor3<float>& grid_flow() const noexcept { return flow_grid_; }
+  [[nodiscard]] const Tensor3<float>& grid_log_b() const noexcept { return log_b_grid_; }
+  [[nodiscard]] ConstTensorView3<float> hidden() const {
+    return ConstTensorView3<float>(hx_.data(), cfg_.hidden_dim, hx_.dimension(1), hx_.dimension(2));
+  }
+  /// Mean revision ‖Δ‖ (full-resolution px) of each iteration of the last `estimate`.
+  [[nodiscard]] const std::vector<double>& revisions() const noexcept { return revisions_; }
+  [[nodiscard]] int iterations() const noexcept { return iterations_; }
+  /// The correlation pyramid of the last `estimate`.
+  [[nodiscard]] const CorrPyramid<float>& pyramid() const noexcept { return pyramid_; }
+  /// Heap allocations made by the workspace so far (constant over a warmed-up loop).
+  [[nodiscard]] std::size_t workspace_allocations() const noexcept { return ws_.allocations(); }
+
+  /// FLOPs (2 × multiply–adds of the convolutions and the correlation GEMM) for a W × H frame pair: one encoder
+  /// pass (the other frame's features cached) or two (`cold`), the volume, and `iterations` update iterations.
+  [[nodiscard]] double flops(int width, int height, int iterations, bool cold = false) const {
+    const Index h0 = height / cfg_.downsample;
+    const Index w0 = width / cfg_.downsample;
+    double enc = 0.0;
+    Index h = h0;
+    Index w = w0;
+    for (const Conv2d<float>* c : {&e1_, &e2_, &e3_}) {
+      enc += c->flops(h, w);
+      const auto o = c->output_size(h, w);
+      h = o[0];
+      w = o[1];
+    }
+    enc += e4_.flops(h, w) + fhead_.flops(h, w) + chead_.flops(h, w);
+    const double n = static_cast<double>(h * w);
+    const double corr = 2.0 * n * n * static_cast<double>(cfg_.feat_dim);
+    double it = menc_corr_.flops(h, w) + menc_flow_.flops(h, w) + menc_out_.flops(h, w) + gru_zr_.flops(h, w) +
+                gru_q_dw_.flops(h, w) + gru_q_pw_.flops(h, w) + head1_.flops(h, w) + head2_.flops(h, w);
+    return (cold ? 2.0 : 1.0) * enc + corr + static_cast<double>(iterations) * it;
+  }
+
+ private:
+  static FlowGRUConfig parse_config(const SafeTensors& file) {
+    FlowGRUConfig cfg;
+    for (const auto& [k, v] : file.metadata()) {
+      if (k != "config") continue;
+      detail::JsonValue j;
+      try {
+        j = detail::JsonParser(v).parse_document();
+      } catch (const detail::JsonError& e) {
+        throw Error(file.source() + ": __metadata__ 'config' is not valid JSON (" + e.message + ")");
+      }
+      if (j.kind != detail::JsonValue::Kind::kObject) throw Error(file.source() + ": __metadata__ 'config' is not an object");
+      const auto integer = [&](const char* key, auto& dst) {
+        const detail::JsonValue* x = j.find(key);
+        if (x == nullptr) return;
+        if (x->kind != detail::JsonValue::Kind::kNumber || !x->is_integer || x->integer < 1)
+          throw Error(file.source() + ": config '" + key + "' must be a positive integer");
+        dst = static_cast<std::remove_reference_t<decltype(dst)>>(x->integer);
+      };
+      integer("feat_dim", cfg.feat_dim);
+      integer("hidden_dim", cfg.hidden_dim);
+      integer("context_dim", cfg.context_dim);
+      integer("corr_enc", cfg.corr_enc);
+      integer("flow_enc", cfg.flow_enc);
+      integer("motion_dim", cfg.motion_dim);
+      integer("head_dim", cfg.head_dim);
+      integer("levels", cfg.levels);
+      integer("radius", cfg.radius);
+      integer("downsample", cfg.downsample);
+      if (const detail::JsonValue* nm = j.find("name"); nm != nullptr && nm->kind == detail::JsonValue::Kind::kString)
+        cfg.name = nm->string;
+      if (const detail::JsonValue* wd = j.find("widths"); wd != nullptr) {
+        if (wd->kind != detail::JsonValue::Kind::kArray || wd->array.size() != 3)
+          throw Error(file.source() + ": config 'widths' must be an array of 3 integers");
+        for (std::size_t i = 0; i < 3; ++i) {
+          if (!wd->array[i].is_integer || wd->array[i].integer < 1)
+            throw Error(file.source() + ": config 'widths' must be an array of 3 positive integers");
+          cfg.widths[i] = static_cast<Index>(wd->array[i].integer);
+        }
+      }
+    }
+    if (cfg.motion_dim < 3) throw Error(file.source() + ": config motion_dim must be ≥ 3 (it includes the 2 flow channels)");
+    return cfg;
+  }
+
+  void load(const SafeTensors& f) {
+    for (const auto& [k, v] : f.metadata())
+      if (k == "step") step_ = std::strtol(v.c_str(), nullptr, 10);
+    const auto& c = cfg_;
+    const auto [w1, w2, w3] = c.widths;
+    const Conv2dOptions s2r{.stride = 2, .padding = 1, .activation = Activation::kRelu};
+    const Conv2dOptions same3{.stride = 1, .padding = 1};
+    const Conv2dOptions pw{};
+    e1_ = Conv2d<float>::load(f, "encoder.e1", {w1, 1, 3, 3}, s2r);
+    e2_ = Conv2d<float>::load(f, "encoder.e2", {w2, w1, 3, 3}, s2r);
+    e3_ = Conv2d<float>::load(f, "encoder.e3", {w3, w2, 3, 3}, s2r);
+    e4_ = Conv2d<float>::load(f, "encoder.e4", {w3, w3, 3, 3}, same3);
+    fhead_ = Conv2d<float>::load(f, "encoder.fhead", {c.feat_dim, w3, 1, 1}, pw);
+    chead_ = Conv2d<float>::load(f, "encoder.chead", {c.hidden_dim + c.context_dim, w3, 1, 1}, pw);
+    const Index hx = c.hidden_dim + c.context_dim + c.motion_dim;
+    Conv2dOptions relu{.activation = Activation::kRelu};
+    menc_corr_ = Conv2d<float>::load(f, "update.menc_corr", {c.corr_enc, c.corr_channels(), 1, 1}, relu);
+    menc_flow_ = Conv2d<float>::load(f, "update.menc_flow", {c.flow_enc, 2, 3, 3},
+                                     Conv2dOptions{.stride = 1, .padding = 1, .activation = Activation::kRelu});
+    menc_out_ = Conv2d<float>::load(f, "update.menc_out", {c.motion_dim - 2, c.corr_enc + c.flow_enc, 1, 1}, relu);
+    const Conv2d<float> z = Conv2d<float>::load(f, "update.gru_z", {c.hidden_dim, hx, 1, 1}, pw);
+    const Conv2d<float> r = Conv2d<float>::load(f, "update.gru_r", {c.hidden_dim, hx, 1, 1}, pw);
+    {  // z and r stacked into one GEMM, sigmoid fused
+      Tensor4<float> w(2 * c.hidden_dim, hx, 1, 1);
+      Tensor1<float> b(2 * c.hidden_dim);
+      const Index per = c.hidden_dim * hx;
+      std::copy(z.weight().data(), z.weight().data() + per, w.data());
+      std::copy(r.weight().data(), r.weight().data() + per, w.data() + per);
+      std::copy(z.bias().data(), z.bias().data() + c.hidden_dim, b.data());
+      std::copy(r.bias().data(), r.bias().data() + c.hidden_dim, b.data() + c.hidden_dim);
+      gru_zr_ = Conv2d<float>(std::move(w), std::move(b), Conv2dOptions{.activation = Activation::kSigmoid});
+    }
+    gru_q_dw_ = Conv2d<float>::load(f, "update.gru_q_dw", {hx, 1, 3, 3},
+                                    Conv2dOptions{.stride = 1, .padding = 1, .groups = static_cast<int>(hx)});
+    gru_q_pw_ = Conv2d<float>::load(f, "update.gru_q_pw", {c.hidden_dim, hx, 1, 1},
+                                    Conv2dOptions{.activation = Activation::kTanh});
+    head1_ = Conv2d<float>::load(f, "update.head1", {c.head_dim, c.hidden_dim, 1, 1}, relu);
+    head2_ = Conv2d<float>::load(f, "update.head2", {4, c.head_dim, 3, 3}, same3);
+  }
+
+  /// The iterations on the grid: fills flow_grid_ (cells), log_b_grid_, iterations_, revisions_.
+  void run_grid(const FrameFeatures& from, const FrameFeatures& to) {
+    const auto& c = cfg_;
+    const Index gh = from.fmap.dimension(1);
+    const Index gw = from.fmap.dimension(2);
+    const Index n = gh * gw;
+    pyramid_.build(cview(from.fmap), cview(to.fmap), c.levels, std::sqrt(static_cast<double>(c.feat_dim)), ws_);
+    const Index hd = c.hidden_dim;
+    const Index hxc = c.hidden_dim + c.context_dim + c.motion_dim;
+    const Index flow_ch = hxc - 2;  // raw flow: the last 2 channels of [h, context, motion]
+    ensure_shape(hx_, hxc, gh, gw);
+    ensure_shape(rhx_, hxc, gh, gw);
+    ensure_shape(dq_, hxc, gh, gw);
+    ensure_shape(cf_, c.corr_enc + c.flow_enc, gh, gw);
+    ensure_shape(zr_, 2 * hd, gh, gw);
+    ensure_shape(q_, hd, gh, gw);
+    ensure_shape(h1_, c.head_dim, gh, gw);
+    ensure_shape(out4_, 4, gh, gw);
+    ensure_shape(coords1_, 2, gh, gw);
+    ensure_shape(flow_grid_, 2, gh, gw);
+    ensure_shape(log_b_grid_, 2, gh, gw);
+    float* hx = hx_.data();
+    std::copy(from.hidden0.data(), from.hidden0.data() + hd * n, hx);
+    std::copy(from.context.data(), from.context.data() + c.context_dim * n, hx + hd * n);
+    float* flow = hx + flow_ch * n;
+    std::fill(flow, flow + 2 * n, 0.0f);
+    for (Index y = 0; y < gh; ++y)
+      for (Index x = 0; x < gw; ++x) {
+        coords1_(0, y, x) = static_cast<float>(x);
+        coords1_(1, y, x) = static_cast<float>(y);
+      }
+    using Arr = Eigen::Array<float, Eigen::Dynamic, 1>;
+    revisions_.clear();
+    iterations_ = 0;
+    const double scale = static_cast<double>(c.scale());
+    for (int it = 0; it < options_.max_iterations; ++it) {
+      pyramid_.lookup(cview(coords1_), c.radius, corr_, ws_.pool(), CorrLookupAlignment::kPixelCentre);
+      menc_corr_.forward_raw(corr_.data(), gh, gw, cf_.data(), ws_);
+      menc_flow_.forward_raw(flow, gh, gw, cf_.data() + c.corr_enc * n, ws_);
+      menc_out_.forward_raw(cf_.data(), gh, gw, hx + (hd + c.context_dim) * n, ws_);
+      gru_zr_.forward_raw(hx, gh, gw, zr_.data(), ws_);
+      Eigen::Map<Arr> h(hx, hd * n);
+      Eigen::Map<const Arr> z(zr_.data(), hd * n);
+      Eigen::Map<const Arr> r(zr_.data() + hd * n, hd * n);
+      Eigen::Map<Arr>(rhx_.data(), hd * n) = r * h;
+      std::copy(hx + hd * n, hx + hxc * n, rhx_.data() + hd * n);
+      gru_q_dw_.forward_raw(rhx_.data(), gh, gw, dq_.data(), ws_);
+      gru_q_pw_.forward_raw(dq_.data(), gh, gw, q_.data(), ws_);
+      h = (1.0f - z) * h + z * Eigen::Map<const Arr>(q_.data(), hd * n);
+      head1_.forward_raw(hx, gh, gw, h1_.data(), ws_);
+      head2_.forward_raw(h1_.data(), gh, gw, out4_.data(), ws_);
+      const float* delta = out4_.data();
+      double sum = 0.0;
+      for (Index p = 0; p < n; ++p) {
+        const float dx = delta[p];
+        const float dy = delta[n + p];
+        sum += std::sqrt(static_cast<double>(dx) * dx + static_cast<double>(dy) * dy);
+        coords1_.data()[p] += dx;
+        coords1_.data()[n + p] += dy;
+      }
+      for (Index y = 0; y < gh; ++y)
+        for (Index x = 0; x < gw; ++x) {
+          const Index p = y * gw + x;
+          flow[p] = coords1_.data()[p] - static_cast<float>(x);
+          flow[n + p] = coords1_.data()[n + p] - static_cast<float>(y);
+        }
+      const double revision = sum / static_cast<double>(n) * scale;
+      revisions_.push_back(revision);
+      iterations_ = it + 1;
+      if (options_.stop_rule && revision < options_.stop_px) break;
+    }
+    std::copy(flow, flow + 2 * n, flow_grid_.data());
+    std::copy(out4_.data() + 2 * n, out4_.data() + 4 * n, log_b_grid_.data());
+  }
+
+  FlowGRUConfig cfg_;
+  FlowGRUOptions options_;
+  Workspace<float> ws_{nullptr};
+  long step_ = -1;
+  Conv2d<float> e1_, e2_, e3_, e4_, fhead_, chead_;
+  Conv2d<float> menc_corr_, menc_flow_, menc_out_, gru_zr_, gru_q_dw_, gru_q_pw_, head1_, head2_;
+  // encoder buffers
+  Tensor3<float> input_, t1_, t2_, t3_, t4_, tc_;
+  std::vector<float> norm_;
+  // pair buffers
+  CorrPyramid<float> pyramid_;
+  Tensor3<float> corr_, hx_, rhx_, dq_, cf_, zr_, q_, h1_, out4_, coords1_, flow_grid_, log_b_grid_;
+  std::vector<detail::UpsampleTap> taps_x_, taps_y_;
+  std::vector<double> revisions_;
+  int iterations_ = 0;
+};
+
+static_assert(FlowEstimator<FlowGRUNet>);
+
+FLOWSLAM_END_NAMESPACE

@@ -1,0 +1,198 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// FlowGRUNet against the PyTorch test vector of models/flow (tools/training/export.py), the stop rule, and errors.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "flowslam/flow/flow_gru.hpp"
+#include "model_files.hpp"
+
+using namespace flowslam;
+using flowslam::flow_test::meta;
+
+namespace {
+
+constexpr double kTol = 1e-4;  // the parity tolerance
+
+/// max |a − b| over all elements; the sizes must agree.
+double max_abs_diff(const float* a, const std::vector<float>& b) {
+  double m = 0.0;
+  for (std::size_t i = 0; i < b.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
+  return m;
+}
+std::vector<float> values(const SafeTensors& f, const std::string& name) {
+  std::vector<float> v(static_cast<std::size_t>(f.info(name).numel()));
+  f.read_into<float>(name, std::span<float>(v));
+  return v;
+}
+template <class T>
+void check_close(const T& ours, const SafeTensors& vec, const std::string& name) {
+  const std::vector<float> ref = values(vec, name);
+  REQUIRE(static_cast<std::size_t>(ours.size()) == ref.size());
+  const double e = max_abs_diff(ours.data(), ref);
+  INFO(name << ": max abs error " << e);
+  CHECK(e <= kTol);
+}
+/// The test vector's gray input as 8-bit (it holds integers 0..255).
+std::vector<std::uint8_t> gray8(const SafeTensors& vec, const std::string& name, int& w, int& h) {
+  const SafeTensorInfo& i = vec.info(name);
+  REQUIRE(i.shape.size() == 4);
+  h = static_cast<int>(i.shape[2]);
+  w = static_cast<int>(i.shape[3]);
+  const std::vector<float> v = values(vec, name);
+  std::vector<std::uint8_t> out(v.size());
+  std::size_t not_integer = 0;
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    not_integer += (v[k] != std::round(v[k]) || v[k] < 0.0f || v[k] > 255.0f) ? 1 : 0;
+    out[k] = static_cast<std::uint8_t>(v[k]);
+  }
+  REQUIRE(not_integer == 0);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("FlowGRUNet reproduces the PyTorch test vector", "[flow][gru][parity]") {
+  FLOWSLAM_REQUIRE_FLOW_MODEL(files);
+  const SafeTensors& weights = files.first;
+  const SafeTensors& vec = files.second;
+  REQUIRE(meta(weights, "step") == meta(vec, "step"));
+  const int iters = std::stoi(meta(vec, "iterations"));
+  REQUIRE(iters >= 1);
+  FlowGRUNet net(weights);
+  REQUIRE(net.config().downsample == 2);
+  int w = 0, h = 0;
+  const std::vector<std::uint8_t> im1 = gray8(vec, "input.image1", w, h);
+  const std::vector<std::uint8_t> im2 = gray8(vec, "input.image2", w, h);
+  const FlowGRUNet::FrameFeatures f1 = net.prepare(GrayImageView(im1.data(), w, h));
+  const FlowGRUNet::FrameFeatures f2 = net.prepare(GrayImageView(im2.data(), w, h));
+  check_close(f1.fmap, vec, "enc.fmap1");
+  check_close(f2.fmap, vec, "enc.fmap2");
+  check_close(f1.hidden0, vec, "enc.hidden0");
+  check_close(f1.context, vec, "enc.context");
+
+  SECTION("first iteration: volume, lookup, hidden state, delta, log b") {
+    net.set_iterations(1, false);
+    (void)net.estimate(f1, f2);
+    check_close(net.pyramid().level(0), vec, "corr.level0");
+    const Index gh = f1.fmap.dimension(1);
+    const Index gw = f1.fmap.dimension(2);
+    Tensor3<float> coords0(2, gh, gw);
+    for (Index y = 0; y < gh; ++y)
+      for (Index x = 0; x < gw; ++x) {
+        coords0(0, y, x) = static_cast<float>(x);
+        coords0(1, y, x) = static_cast<float>(y);
+      }
+    Tensor3<float> lookup;
+    net.pyramid().lookup(cview(coords0), net.config().radius, lookup, nullptr, CorrLookupAlignment::kPixelCentre);
+    check_close(lookup, vec, "iter0.lookup");
+    const ConstTensorView3<float> hid = net.hidden();
+    check_close(hid, vec, "iter0.hidden");
+    check_close(net.grid_flow(), vec, "iter0.delta");
+    check_close(net.grid_log_b(), vec, "iter0.log_b");
+  }
+  SECTION("the recorded iteration count: grid and full-resolution flow and confidence") {
+    net.set_iterations(iters, false);
+    const FlowField out = net.estimate(f1, f2);
+    CHECK(out.iterations == iters);
+    REQUIRE(out.width == w);
+    REQUIRE(out.height == h);
+    check_close(net.grid_flow(), vec, "out.flow_grid");
+    check_close(net.grid_log_b(), vec, "out.log_b_grid");
+    check_close(out.flow, vec, "out.flow");
+    check_close(out.confidence, vec, "out.confidence");
+  }
+  SECTION("the stop rule gives PyTorch's iteration count and flow") {
+    const FlowField out = net.estimate(f1, f2);  // default options: stop rule, at most 20
+    const std::vector<float> n = values(vec, "stop.iterations");
+    CHECK(out.iterations == static_cast<int>(n.at(0)));
+    check_close(net.grid_flow(), vec, "stop.flow_grid");
+  }
+}
+
+TEST_CASE("FlowGRUNet stop rule: mean revision below 0.5 px or 20 iterations", "[flow][gru][stop]") {
+  FLOWSLAM_REQUIRE_FLOW_MODEL(files);
+  FlowGRUNet net(files.first);
+  int w = 0, h = 0;
+  const std::vector<std::uint8_t> im1 = gray8(files.second, "input.image1", w, h);
+  const std::vector<std::uint8_t> im2 = gray8(files.second, "input.image2", w, h);
+  const auto f1 = net.prepare(GrayImageView(im1.data(), w, h));
+  const auto f2 = net.prepare(GrayImageView(im2.data(), w, h));
+
+  const FlowField a = net.estimate(f1, f2);
+  const std::vector<double> rev = net.revisions();
+  REQUIRE(static_cast<int>(rev.size()) == a.iterations);
+  REQUIRE(a.iterations >= 1);
+  REQUIRE(a.iterations <= 20);
+  for (int i = 0; i + 1 < a.iterations; ++i) CHECK(rev[static_cast<std::size_t>(i)] >= 0.5);  // none stopped earlier
+  if (a.iterations < 20) CHECK(rev.back() < 0.5);
+
+  // Without the rule, the same first iterations (deterministic) and exactly max_iterations.
+  net.set_iterations(a.iterations + 3, false);
+  const FlowField b = net.estimate(f1, f2);
+  CHECK(b.iterations == a.iterations + 3);
+  for (int i = 0; i < a.iterations; ++i) CHECK(net.revisions()[static_cast<std::size_t>(i)] == rev[static_cast<std::size_t>(i)]);
+  // A threshold no revision meets runs to the cap; a huge one stops after the first iteration.
+  net.set_iterations(20, true, 0.0);
+  CHECK(net.estimate(f1, f2).iterations == 20);
+  net.set_iterations(20, true, 1e9);
+  CHECK(net.estimate(f1, f2).iterations == 1);
+  // A frame paired with itself: the flow stays near zero.
+  net.set_iterations(20, true);
+  const FlowField self = net.estimate(f1, f1);
+  double mean = 0.0;
+  for (const float v : self.flow) mean += std::abs(v);
+  mean /= static_cast<double>(self.flow.size());
+  CHECK(mean < 2.0);
+  // Flow and confidence are finite, confidence in (0, 1].
+  const std::size_t bad = static_cast<std::size_t>(std::count_if(a.confidence.begin(), a.confidence.end(), [](float c) {
+    return !std::isfinite(c) || c <= 0.0f || c > 1.0f;
+  }));
+  CHECK(bad == 0);
+}
+
+TEST_CASE("FlowGRUNet rejects bad weights and bad inputs with clear errors", "[flow][gru][errors]") {
+  FLOWSLAM_REQUIRE_FLOW_MODEL(files);
+  const SafeTensors& good = files.first;
+  SECTION("a tensor with the wrong shape is named") {
+    SafeTensorsWriter wr;
+    for (const std::string& n : good.names()) {
+      std::vector<float> v = values(good, n);
+      std::vector<Index> shape = good.info(n).shape;
+      if (n == "update.menc_corr.weight") {
+        shape[1] -= 1;
+        v.resize(static_cast<std::size_t>(shape[0] * shape[1]));
+      }
+      wr.add<float>(n, shape, std::span<const float>(v));
+    }
+    for (const auto& [k, v] : good.metadata()) wr.set_metadata(k, v);
+    const SafeTensors bad = SafeTensors::from_bytes(wr.bytes(), "bad.safetensors");
+    try {
+      FlowGRUNet net(bad);
+      FAIL("no error");
+    } catch (const Error& e) {
+      CHECK_THAT(e.what(), Catch::Contains("update.menc_corr.weight") && Catch::Contains("expected"));
+    }
+  }
+  SECTION("a missing tensor is named") {
+    SafeTensorsWriter wr;
+    for (const std::string& n : good.names()) {
+      if (n == "update.head2.bias") continue;
+      const std::vector<float> v = values(good, n);
+      wr.add<float>(n, good.info(n).shape, std::span<const float>(v));
+    }
+    const SafeTensors bad = SafeTensors::from_bytes(wr.bytes(), "bad.safetensors");
+    CHECK_THROWS_WITH(FlowGRUNet(bad), Catch::Contains("update.head2.bias"));
+  }
+  SECTION("a frame size that is not a multiple of 16 px") {
+    FlowGRUNet net(good);
+    std::vector<std::uint8_t> img(100 * 64, 128);
+    CHECK_THROWS_WITH(net.prepare(GrayImageView(img.data(), 100, 64)), Catch::Contains("multiple of 16"));
+    const auto a = net.prepare(GrayImageView(img.data(), 96, 64));
+    const auto b = net.prepare(GrayImageView(img.data(), 64, 96));
+    CHECK_THROWS_AS(net.estimate(a, b), Error);
+  }
+}

@@ -1,0 +1,3 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# Tests of the command-line tools' outputs (the committed vocabulary of tools/flowslam_vocabulary).
+flowslam_add_test(test_tools_vocabulary SOURCES test_vocabulary_model.cpp LIBS flowslam::opencv)

@@ -1,0 +1,131 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// flowslam_run: runs a preset on a sequence, writes its trajectories and a JSON summary (issue #4, docs/pipeline.md).
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "flowslam/io/camera_factory.hpp"
+#include "flowslam/io/dataset/open_dataset.hpp"
+#include "flowslam/io/trajectory.hpp"
+#include "flowslam/pipeline/presets.hpp"
+#include "flowslam/pipeline/runner.hpp"
+
+#ifndef FLOWSLAM_DEFAULT_VOCABULARY
+#define FLOWSLAM_DEFAULT_VOCABULARY ""
+#endif
+
+namespace {
+
+constexpr const char* kUsage = R"(usage: flowslam_run DATASET [options]
+
+Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FPV or an image folder).
+
+  --format NAME          auto (default), tartanair, euroc, tum, kitti, uzh_fpv, image_folder
+  --preset NAME          orbslam3 (default)
+  --settings YAML        ORB-SLAM3 settings file (camera, Camera.newWidth/newHeight, ORBextractor.*)
+  --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
+                         (default: the committed models/vocabulary file)
+  --threaded             local mapping in its own thread (default: sequential, deterministic)
+  --max-frames N         stop after N frames
+  --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
+  --out FILE             all-frame trajectory (TUM, T_world_cam; tracked frames of the largest map)
+  --keyframes-out FILE   keyframe trajectory (TUM)
+  --json FILE            JSON summary (frames, tracked_frames, init_frame, keyframes, map_points, maps, times, ATE)
+  --frames-csv FILE      one row per frame: state, matches, inliers, keyframe flag, times
+  --quiet                no progress bar
+  -h, --help             this text
+)";
+
+[[noreturn]] void usage_error(const std::string& message) {
+  std::fprintf(stderr, "flowslam_run: %s\n\n%s", message.c_str(), kUsage);
+  std::exit(2);
+}
+
+std::shared_ptr<const flowslam::Vocabulary> load_vocabulary(const std::string& path) {
+  namespace fs = std::filesystem;
+  if (path.empty()) usage_error("no vocabulary: pass --vocabulary FILE");
+  const fs::path p(path);
+  if (p.extension() == ".txt") {
+    return std::make_shared<const flowslam::Vocabulary>(
+        flowslam::Vocabulary::load_cached(p.string(), p.string() + ".fsvoc"));
+  }
+  return std::make_shared<const flowslam::Vocabulary>(flowslam::Vocabulary::load_binary(p.string()));
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  if (!f) throw flowslam::Error("cannot write '" + path + "'");
+  f << text;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
+  std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
+  bool threaded = false, quiet = false;
+  flowslam::RunOptions options;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usage_error(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (a == "--format") format = value();
+    else if (a == "--preset") preset = value();
+    else if (a == "--settings") settings = value();
+    else if (a == "--vocabulary") vocabulary = value();
+    else if (a == "--threaded") threaded = true;
+    else if (a == "--quiet") quiet = true;
+    else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));
+    else if (a == "--blackout") {
+      const std::string v = value();
+      const auto colon = v.find(':');
+      if (colon == std::string::npos) usage_error("--blackout takes START:COUNT");
+      options.faults.blackout_start = std::stoi(v.substr(0, colon));
+      options.faults.blackout_count = std::stoi(v.substr(colon + 1));
+    } else if (a == "--out") out = value();
+    else if (a == "--keyframes-out") kf_out = value();
+    else if (a == "--json") json = value();
+    else if (a == "--frames-csv") csv = value();
+    else if (!a.empty() && a[0] == '-') usage_error("unknown option " + a);
+    else if (!dataset_path) dataset_path = a;
+    else usage_error("more than one dataset given");
+  }
+  if (!dataset_path) usage_error("no dataset given");
+  if (preset != "orbslam3") usage_error("unknown preset '" + preset + "' (available: orbslam3)");
+  options.progress = !quiet;
+  try {
+    const auto dataset = flowslam::open_dataset(*dataset_path, format,
+                                                settings ? std::optional<std::filesystem::path>(*settings) : std::nullopt);
+    for (const auto& w : dataset.warnings()) std::fprintf(stderr, "flowslam_run: %s\n", w.c_str());
+    const flowslam::CameraCalibration& calib = dataset.camera();
+    const flowslam::AnyCamera camera = flowslam::make_camera(calib);
+    flowslam::SlamConfig config;
+    config.fps = calib.fps;
+    config.scheduling = threaded ? flowslam::Scheduling::threaded : flowslam::Scheduling::sequential;
+    flowslam::OrbMatchingConfig orb;
+    orb.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
+    flowslam::OrbSlam3 slam(camera, load_vocabulary(vocabulary), config, flowslam::OrbMatching(orb), {}, {},
+                            cv::Size(calib.width, calib.height));
+    const flowslam::RunSummary s = flowslam::run_sequence(slam, dataset, options);
+    if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);
+    if (kf_out) flowslam::write_trajectory(*kf_out, s.keyframe_trajectory, flowslam::TrajectoryFormat::tum);
+    const std::string summary = flowslam::summary_json(s, preset, dataset.name());
+    if (json) write_text(*json, summary);
+    if (csv) write_text(*csv, flowslam::frames_csv(s));
+    std::fputs(summary.c_str(), stdout);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flowslam_run: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
