@@ -53,13 +53,28 @@ struct Descriptor {
 };
 static_assert(sizeof(Descriptor) == kDescriptorBytes, "Descriptor must be exactly 32 packed bytes");
 
-/// Hamming distance (number of differing tests, 0–256): four XORs and `std::popcount`s, which compile to the
-/// `popcnt` instruction where the consumer's flags allow it (e.g. -mpopcnt or -march=native).
+namespace detail {
+/// Bits set in a 64-bit word. With -mpopcnt (or -march=native) std::popcount is the `popcnt` instruction; without it
+/// GCC emits a call to libgcc's __popcountdi2, which showed up in the tracker's profile, so the portable build uses
+/// the inlined SWAR count instead (Hacker's Delight §5-1: 12 operations, no call, no table).
+[[nodiscard]] constexpr int popcount64(std::uint64_t x) noexcept {
+#if defined(__POPCNT__)
+  return std::popcount(x);
+#else
+  x = x - ((x >> 1) & 0x5555555555555555ULL);
+  x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
+  x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0FULL;
+  return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
+#endif
+}
+}  // namespace detail
+
+/// Hamming distance (number of differing tests, 0–256): four XORs and population counts (detail::popcount64).
 [[nodiscard]] constexpr int hamming_distance(const Descriptor& a, const Descriptor& b) noexcept {
   const auto wa = a.words();
   const auto wb = b.words();
-  return std::popcount(wa[0] ^ wb[0]) + std::popcount(wa[1] ^ wb[1]) + std::popcount(wa[2] ^ wb[2]) +
-         std::popcount(wa[3] ^ wb[3]);
+  return detail::popcount64(wa[0] ^ wb[0]) + detail::popcount64(wa[1] ^ wb[1]) + detail::popcount64(wa[2] ^ wb[2]) +
+         detail::popcount64(wa[3] ^ wb[3]);
 }
 
 /// Row `row` of an N×32 CV_8UC1 descriptor matrix (cv::ORB, ORB-SLAM3) as a Descriptor.

@@ -29,7 +29,7 @@ struct MapPoint {
   double min_distance = 0.0;          ///< dmax / s(n_levels − 1)
   double max_distance = 0.0;          ///< |P − C_ref| · s(level in the reference keyframe)
   std::int64_t last_frame_seen = -1;  ///< ORB-SLAM3 mnLastFrameSeen (avoids re-adding to a frame's search)
-  std::int64_t track_in_view_frame = -1;  ///< the frame whose local-map search this point was projected into
+  std::int64_t local_for_frame = -1;  ///< the frame whose local map holds it (ORB-SLAM3 mnTrackReferenceForFrame)
 
   [[nodiscard]] int num_observations() const noexcept { return static_cast<int>(observations.size()); }
   [[nodiscard]] double found_ratio() const noexcept { return static_cast<double>(found) / visible; }

@@ -24,13 +24,14 @@ struct PointInView {
 
 /// ORB-SLAM3 Frame::isInFrustum: positive depth (a valid projection), inside the image, distance within
 /// [0.8 dmin, 1.2 dmax], viewing angle to the mean normal with cos ≥ `view_cos_limit` (0.5 = 60°).
+/// `center` is the camera centre, −Rᵀt of T_cam_world (passed in: it is the same for every point of a search).
 [[nodiscard]] inline std::optional<PointInView> in_frustum(const MapPoint& p, const SE3d& T_cam_world,
-                                                           const AnyCamera& camera, const FrameData& data,
-                                                           const ScaleLevels& levels, double view_cos_limit = 0.5) {
+                                                           const Vec3d& center, const AnyCamera& camera,
+                                                           const FrameData& data, const ScaleLevels& levels,
+                                                           double view_cos_limit = 0.5) {
   const Vec3d p_cam = T_cam_world * p.p_world;
   const auto uv = camera.project_checked(p_cam);
   if (!uv || !data.in_image(*uv)) return std::nullopt;
-  const Vec3d center = T_cam_world.inverse().translation();
   const Vec3d po = p.p_world - center;
   const double dist = po.norm();
   if (dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance) return std::nullopt;
@@ -71,12 +72,13 @@ inline int search_by_projection(const Map& map, const std::vector<PointInView>& 
 inline int fuse(Map& map, KeyFrameId kid, const std::vector<MapPointId>& points, const AnyCamera& camera,
                 const ScaleLevels& levels, double th = 3.0) {
   int fused = 0;
+  const Vec3d center = map.keyframe(kid).camera_center();
   for (const MapPointId pid0 : points) {
     const MapPointId pid = map.resolve(pid0);
     if (pid < 0) continue;
     KeyFrame& kf = map.keyframe(kid);
     if (map.point(pid).observed_by(kid)) continue;
-    const auto view = in_frustum(map.point(pid), kf.T_cam_world, camera, *kf.data, levels, 0.5);
+    const auto view = in_frustum(map.point(pid), kf.T_cam_world, center, camera, *kf.data, levels, 0.5);
     if (!view) continue;
     const double r = th * levels.s(view->level);
     const auto candidates = kf.data->grid.features_in_area(static_cast<float>(view->pixel.x()),

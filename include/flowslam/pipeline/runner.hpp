@@ -28,7 +28,7 @@ struct FrameRow {
   bool rejected = false;
   bool keyframe = false;
   int keypoints = 0, matches = 0, inliers = 0;
-  double load_ms = 0.0, tracking_ms = 0.0, mapping_ms = 0.0;
+  double load_ms = 0.0, extract_ms = 0.0, tracking_ms = 0.0, mapping_ms = 0.0;
   std::string message;
 };
 
@@ -135,6 +135,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
     row.matches = r.matches;
     row.inliers = r.inliers;
     row.tracking_ms = r.tracking_ms;
+    row.extract_ms = r.extract_ms;
     row.mapping_ms = r.mapping_ms;
     if (!r.message.empty()) row.message = row.message.empty() ? r.message : row.message + "; " + r.message;
     if (!r.rejected) {
@@ -197,7 +198,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
 /// The `--frames-csv` table.
 [[nodiscard]] inline std::string frames_csv(const RunSummary& s) {
   std::ostringstream o;
-  o << "index,stamp_ns,state,rejected,keyframe,keypoints,matches,inliers,load_ms,tracking_ms,mapping_ms,message\n";
+  o << "index,stamp_ns,state,rejected,keyframe,keypoints,matches,inliers,load_ms,extract_ms,tracking_ms,mapping_ms,message\n";
   for (const FrameRow& r : s.rows) {
     std::string msg = r.message;
     for (char& c : msg) {
@@ -205,7 +206,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
     }
     o << r.index << ',' << r.stamp << ',' << to_string(r.state) << ',' << (r.rejected ? 1 : 0) << ','
       << (r.keyframe ? 1 : 0) << ',' << r.keypoints << ',' << r.matches << ',' << r.inliers << ',' << r.load_ms << ','
-      << r.tracking_ms << ',' << r.mapping_ms << ',' << msg << '\n';
+      << r.extract_ms << ',' << r.tracking_ms << ',' << r.mapping_ms << ',' << msg << '\n';
   }
   return o.str();
 }

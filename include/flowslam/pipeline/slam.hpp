@@ -41,7 +41,8 @@ struct TrackResult {
   int keypoints = 0;
   int matches = 0;                  ///< map-point matches before the last pose optimization
   int inliers = 0;                  ///< inliers (with observations) after the last pose optimization
-  double tracking_ms = 0.0;         ///< track()'s wall time (local mapping excluded in threaded mode)
+  double tracking_ms = 0.0;         ///< track()'s wall time, local mapping excluded (ORB-SLAM3 / the paper's Table III)
+  double extract_ms = 0.0;          ///< of which feature extraction (the frontend's extract + FrameData)
   double mapping_ms = 0.0;          ///< local mapping run inside this call (sequential mode)
   std::string message;
 };
@@ -96,6 +97,7 @@ class Slam {
     const bool initializing = state_ == TrackingState::no_images_yet || state_ == TrackingState::not_initialized;
     auto data = FrameData::make(ctx_.frontend.extract(gray, id, initializing), ctx_.camera);
     current_ = Frame(id, stamp, std::move(data));
+    result.extract_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     result.keypoints = static_cast<int>(current_.size());
 
     std::unique_lock lock(ctx_.mutex);
@@ -441,7 +443,7 @@ class Slam {
   }
 
   // Pose optimization, then drop outliers (the matches, not the points); returns inliers with observations.
-  int optimize_and_discard(const Map& map) {
+  int optimize_and_discard(Map& map) {
     optimize_frame_pose(current_, map, ctx_.camera, ctx_.levels(), ctx_.weighting, ctx_.backend);
     int inliers = 0;
     for (std::size_t i = 0; i < current_.size(); ++i) {
@@ -450,6 +452,7 @@ class Slam {
       if (current_.outlier[i]) {
         current_.map_points[i] = kNone;
         current_.outlier[i] = false;
+        if (map.valid(pid)) map.point(pid).last_frame_seen = current_.id;  // not searched again in the local map
       } else if (map.valid(pid) && map.point(pid).num_observations() > 0) {
         ++inliers;
       }
@@ -509,7 +512,8 @@ class Slam {
 
   // UpdateLocalKeyFrames: voters, then 10 best covisibles / a child / the parent per keyframe up to 80 (spec §6.4).
   void update_local_keyframes(Map& map) {
-    std::map<KeyFrameId, int> votes;
+    votes_.assign(map.keyframes().size(), 0);
+    local_keyframes_.clear();
     for (std::size_t i = 0; i < current_.size(); ++i) {
       const MapPointId pid = current_.map_points[i];
       if (pid < 0) continue;
@@ -517,41 +521,38 @@ class Slam {
         current_.map_points[i] = kNone;
         continue;
       }
-      for (const auto& [kid, idx] : map.point(pid).observations) ++votes[kid];
+      for (const auto& [kid, idx] : map.point(pid).observations) {
+        if (votes_[static_cast<std::size_t>(kid)]++ == 0 && !map.keyframe(kid).bad) local_keyframes_.push_back(kid);
+      }
     }
-    local_keyframes_.clear();
-    std::set<KeyFrameId> in_local;
+    std::sort(local_keyframes_.begin(), local_keyframes_.end());
     int max_votes = 0;
     KeyFrameId best = kNone;
-    for (const auto& [kid, n] : votes) {
-      if (map.keyframe(kid).bad) continue;
-      if (n > max_votes) {
-        max_votes = n;
+    for (const KeyFrameId kid : local_keyframes_) {
+      map.keyframe(kid).track_reference_for_frame = current_.id;
+      if (votes_[static_cast<std::size_t>(kid)] > max_votes) {
+        max_votes = votes_[static_cast<std::size_t>(kid)];
         best = kid;
       }
-      local_keyframes_.push_back(kid);
-      in_local.insert(kid);
     }
+    const auto take = [&](KeyFrameId k) {
+      KeyFrame& kf = map.keyframe(k);
+      if (kf.bad || kf.track_reference_for_frame == current_.id) return false;
+      kf.track_reference_for_frame = current_.id;
+      local_keyframes_.push_back(k);
+      return true;
+    };
     const std::size_t n_voters = local_keyframes_.size();
     const auto max_local = static_cast<std::size_t>(ctx_.config.max_local_keyframes);
     for (std::size_t k = 0; k < n_voters && local_keyframes_.size() <= max_local; ++k) {
       const KeyFrame& kf = map.keyframe(local_keyframes_[k]);
       for (const KeyFrameId n : kf.best_covisibles(10)) {
-        if (!map.keyframe(n).bad && in_local.insert(n).second) {
-          local_keyframes_.push_back(n);
-          break;
-        }
+        if (take(n)) break;
       }
       for (const KeyFrameId c : kf.children) {
-        if (!map.keyframe(c).bad && in_local.insert(c).second) {
-          local_keyframes_.push_back(c);
-          break;
-        }
+        if (take(c)) break;
       }
-      if (kf.parent >= 0 && in_local.insert(kf.parent).second) {
-        local_keyframes_.push_back(kf.parent);
-        break;  // ORB-SLAM3 quirk (spec §11.4): the parent's break ends the whole loop
-      }
+      if (kf.parent >= 0 && take(kf.parent)) break;  // ORB-SLAM3 quirk (spec §11.4): the parent's break ends the loop
     }
     if (best != kNone) {
       reference_kf_ = best;
@@ -559,19 +560,21 @@ class Slam {
     }
   }
 
-  void update_local_points(const Map& map) {
+  void update_local_points(Map& map) {
     local_points_.clear();
-    std::set<MapPointId> seen;
     for (const KeyFrameId k : local_keyframes_) {
       for (const MapPointId pid : map.keyframe(k).map_points) {
-        if (map.valid(pid) && seen.insert(pid).second) local_points_.push_back(pid);
+        if (!map.valid(pid)) continue;
+        MapPoint& p = map.point(pid);
+        if (p.local_for_frame == current_.id) continue;
+        p.local_for_frame = current_.id;
+        local_points_.push_back(pid);
       }
     }
   }
 
   // SearchLocalPoints: visible++ for matched and in-frustum points, then the projection search (th 1 / 5 / 15).
   void search_local_points(Map& map) {
-    std::set<MapPointId> matched;
     for (std::size_t i = 0; i < current_.size(); ++i) {
       const MapPointId pid = current_.map_points[i];
       if (pid < 0) continue;
@@ -581,21 +584,22 @@ class Slam {
       }
       ++map.point(pid).visible;
       map.point(pid).last_frame_seen = current_.id;
-      matched.insert(pid);
     }
-    std::vector<PointInView> in_view;
+    in_view_.clear();
+    const Vec3d center = current_.T_cam_world.inverse().translation();
     for (const MapPointId pid : local_points_) {
-      if (matched.contains(pid)) continue;
-      const auto v = in_frustum(map.point(pid), current_.T_cam_world, ctx_.camera, *current_.data, ctx_.levels(), 0.5);
+      MapPoint& p = map.point(pid);
+      if (p.last_frame_seen == current_.id) continue;
+      const auto v = in_frustum(p, current_.T_cam_world, center, ctx_.camera, *current_.data, ctx_.levels(), 0.5);
       if (!v) continue;
-      ++map.point(pid).visible;
-      in_view.push_back(*v);
+      ++p.visible;
+      in_view_.push_back(*v);
     }
-    if (in_view.empty()) return;
+    if (in_view_.empty()) return;
     double th = ctx_.config.local_search_radius;
     if (current_.id < last_relocalization_frame_ + 2) th = ctx_.config.local_search_radius_after_relocalization;
     if (state_ == TrackingState::recently_lost) th = ctx_.config.local_search_radius_recently_lost;
-    search_by_projection(map, in_view, *current_.data, current_.map_points, ctx_.levels(), th,
+    search_by_projection(map, in_view_, *current_.data, current_.map_points, ctx_.levels(), th,
                          ctx_.config.local_search_ratio);
   }
 
@@ -667,6 +671,8 @@ class Slam {
   std::optional<std::int64_t> init_frame_;
   std::vector<KeyFrameId> local_keyframes_;
   std::vector<MapPointId> local_points_;
+  std::vector<int> votes_;            // per keyframe, scratch of update_local_keyframes
+  std::vector<PointInView> in_view_;  // scratch of search_local_points
   std::vector<TrackedFrame> records_;
 };
 

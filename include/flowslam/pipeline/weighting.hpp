@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// flowslam/pipeline: residual weightings — ORB-SLAM3's pyramid-level information.
+// flowslam/pipeline: residual weightings — ORB-SLAM3's pyramid-level information, the flow variants' uniform and
+// learned-confidence information.
 #pragma once
+
+#include <algorithm>
 
 #include "flowslam/core/types.hpp"
 #include "flowslam/map/frame_data.hpp"
@@ -16,6 +19,37 @@ struct PyramidLevelWeighting {
     return Vec2d(w, w);
   }
   [[nodiscard]] bool may_triangulate(const Vec2f& /*confidence*/) const { return true; }
+};
+
+/// ORB-SLAM3-OF's weighting (Cioffi & Scaramuzza §III): every reprojection residual has information 1 (with the
+/// flow frontend every octave is 0, so this equals PyramidLevelWeighting there); every match may triangulate.
+struct UniformWeighting {
+  static constexpr bool kNeedsLearnedAssociation = false;
+  [[nodiscard]] Vec2d information(int /*octave*/, const Vec2f& /*confidence*/, const ScaleLevels& /*levels*/) const {
+    return Vec2d(1.0, 1.0);
+  }
+  [[nodiscard]] bool may_triangulate(const Vec2f& /*confidence*/) const { return true; }
+};
+
+/// ORB-SLAM3-OF-U's weighting (Cioffi & Scaramuzza §III): the association's per-axis confidence (c_x, c_y) is the
+/// diagonal information of the residual in motion-only, local and global BA (descriptor matches carry c = 1, so
+/// weight 1), clamped below at `min_information` so that no residual vanishes; in local mapping a match creates a
+/// map point only when min(c_x, c_y) > `min_triangulation_confidence` (the paper's 0.3). Needs a learned
+/// association: a descriptor match has no such confidence (the paper, end of §III).
+struct LearnedConfidenceWeighting {
+  static constexpr bool kNeedsLearnedAssociation = true;
+  double min_information = 1e-3;
+  float min_triangulation_confidence = 0.3f;
+
+  [[nodiscard]] Vec2d information(int /*octave*/, const Vec2f& confidence, const ScaleLevels& /*levels*/) const {
+    const auto clamped = [this](float c) {  // NaN → the floor too
+      return static_cast<double>(c) >= min_information ? static_cast<double>(c) : min_information;
+    };
+    return Vec2d(clamped(confidence.x()), clamped(confidence.y()));
+  }
+  [[nodiscard]] bool may_triangulate(const Vec2f& confidence) const {
+    return std::min(confidence.x(), confidence.y()) > min_triangulation_confidence;
+  }
 };
 
 FLOWSLAM_END_NAMESPACE
