@@ -133,7 +133,7 @@ struct FlowAssociationConfig {
 /// match_by_flow's rule with the flow from the null prior (the motion-model pose is not used): frame-to-frame from
 /// the last frame's non-outlier map points, frame-to-keyframe from the reference keyframe's map points,
 /// initialization from the reference frame, and triangulation between keyframes ≤ `triangulation_window` frames
-/// apart (kf1 → kf2, keypoints without map points, the caller's epipolar test); older pairs use ORB-SLAM3's
+/// apart (earlier → later, keypoints without map points, the caller's epipolar test); older pairs use ORB-SLAM3's
 /// SearchForTriangulation. Each association carries the flow confidence at its source keypoint; descriptor
 /// fallbacks carry 1.
 ///
@@ -260,8 +260,9 @@ class FlowAssociation {
     return out;
   }
 
-  /// Keyframe pairs for triangulation: flow kf1 → kf2 when ≤ triangulation_window frames apart (paper), both
-  /// keypoints without a map point and `accept` true; otherwise ORB-SLAM3's SearchForTriangulation (confidence 1).
+  /// Keyframe pairs for triangulation: when ≤ triangulation_window frames apart (paper), flow from the earlier to
+  /// the later keyframe with the 2-px rule, both keypoints without a map point and `accept` true, the confidence
+  /// sampled at the earlier keyframe's keypoint; otherwise ORB-SLAM3's SearchForTriangulation (confidence 1).
   std::vector<KeypointPair> triangulation_matches(const KeyFrame& kf1, const KeyFrame& kf2, const Map& map,
                                                   const Vocabulary& /*voc*/, const std::function<bool(int, int)>& accept) {
     note_keyframe(kf1.frame_id);
@@ -272,19 +273,31 @@ class FlowAssociation {
     std::vector<KeypointPair> out;
     const std::int64_t gap = kf1.frame_id > kf2.frame_id ? kf1.frame_id - kf2.frame_id : kf2.frame_id - kf1.frame_id;
     if (gap <= config_.triangulation_window) {
-      if (const auto flow = flow_between(kf1.frame_id, kf2.frame_id)) {
+      // Forward in time, from the earlier keyframe to the later one, as tracking's flows (so the pair of the last
+      // tracked step is reused from the memo); indices swapped back into (kf1, kf2) order.
+      const bool forward = kf1.frame_id <= kf2.frame_id;
+      const KeyFrame& from = forward ? kf1 : kf2;
+      const KeyFrame& to = forward ? kf2 : kf1;
+      const std::vector<char>& usable_from = forward ? usable1 : usable2;
+      const std::vector<char>& usable_to = forward ? usable2 : usable1;
+      if (const auto flow = flow_between(from.frame_id, to.frame_id)) {
         std::vector<int> sources;
         std::vector<Vec2f> points;
-        for (std::size_t i = 0; i < kf1.size(); ++i) {
-          if (usable1[i] == 0) continue;
+        for (std::size_t i = 0; i < from.size(); ++i) {
+          if (usable_from[i] == 0) continue;
           sources.push_back(static_cast<int>(i));
-          points.push_back(kf1.data->keypoint(i).pt);
+          points.push_back(from.data->keypoint(i).pt);
         }
+        const auto accept_ordered = [&](int i_from, int i_to) {
+          return forward ? accept(i_from, i_to) : accept(i_to, i_from);
+        };
         for (const FlowMatch& m :
-             match_by_flow(sources, points, *flow, kf2.data->grid, kf2.data->features.keypoints, config_.match_radius,
-                           [&](std::size_t j) { return usable2[j] != 0; }, accept)) {
-          out.push_back({m.source, m.target, m.confidence});
+             match_by_flow(sources, points, *flow, to.data->grid, to.data->features.keypoints, config_.match_radius,
+                           [&](std::size_t j) { return usable_to[j] != 0; }, accept_ordered)) {
+          if (forward) out.push_back({m.source, m.target, m.confidence});
+          else out.push_back({m.target, m.source, m.confidence});
         }
+        std::sort(out.begin(), out.end(), [](const KeypointPair& a, const KeypointPair& b) { return a.index1 < b.index1; });
         return out;
       }
     }

@@ -12,6 +12,7 @@
 
 #include "flowslam/core/error.hpp"
 #include "flowslam/map/keyframe.hpp"
+#include "flowslam/map/keyframe_database.hpp"
 #include "flowslam/map/map_point.hpp"
 #include "flowslam/version.hpp"
 
@@ -47,6 +48,10 @@ class Map {
     }
     return out;
   }
+  /// The map's bag-of-words index (relocalization; loop detection later).
+  [[nodiscard]] KeyFrameDatabase& database() noexcept { return database_; }
+  [[nodiscard]] const KeyFrameDatabase& database() const noexcept { return database_; }
+
   /// A map point id is usable when it names a point that is not bad.
   [[nodiscard]] bool valid(MapPointId id) const { return id >= 0 && !point(id).bad; }
 
@@ -278,6 +283,7 @@ class Map {
       kf.T_cam_parent = kf.T_cam_world * keyframe(kf.parent).T_cam_world.inverse();
     }
     kf.children.clear();
+    database_.erase(kf);
     kf.bad = true;
     --num_good_keyframes_;
   }
@@ -336,6 +342,7 @@ class Map {
   std::deque<KeyFrame> keyframes_;
   std::deque<MapPoint> points_;
   std::size_t num_good_keyframes_ = 0;
+  KeyFrameDatabase database_;
 };
 
 FLOWSLAM_END_NAMESPACE

@@ -50,6 +50,11 @@ struct SlamConfig {
   int keyframe_min_inliers = 15;
   int min_frames_between_keyframes = 0;  ///< mMinFrames
 
+  // Relocalization (spec §6.5).
+  float relocalization_ratio = 0.75f;      ///< SearchByBoW ratio against each candidate
+  int relocalization_min_matches = 15;     ///< fewer BoW matches → candidate discarded
+  int relocalization_min_inliers = 50;     ///< accepted at ≥ 50 inliers after the guided searches
+
   // Local mapping (spec §7).
   int triangulation_neighbours = 30;  ///< ORB-SLAM2: 20
   int fusion_neighbours = 30;

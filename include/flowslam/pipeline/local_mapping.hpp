@@ -166,6 +166,7 @@ class LocalMapper {
       }
     }
     map.update_connections(kid);
+    map.database().add(map.keyframe(kid));  // ORB-SLAM3 adds it in the loop-closing thread; no loop closing yet
   }
 
   // MapPointCulling (mono nThObs = 2): found/visible < 0.25, or ≤ 2 observations 2 keyframes after creation;

@@ -3,6 +3,7 @@
 // (ORB-SLAM3 isInFrustum, SearchByProjection(F, localMPs), Fuse; spec §3, §6.4, §7).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <vector>
@@ -63,6 +64,49 @@ inline int search_by_projection(const Map& map, const std::vector<PointInView>& 
     ++matches;
   }
   return matches;
+}
+
+/// ORB-SLAM3 SearchByProjection(F, KF, alreadyFound, th, ORBdist) (relocalization refinement): projects the keyframe's
+/// points not yet matched in the frame with the frame's pose, radius th·s(predicted level), octaves level−1 … level+1,
+/// best ≤ orb_distance, rotation check. Writes into `frame_points`; returns the number of new matches.
+inline int search_keyframe_by_projection(const Map& map, const KeyFrame& kf, const FrameData& data,
+                                         std::vector<MapPointId>& frame_points, const SE3d& T_cam_world,
+                                         const AnyCamera& camera, const ScaleLevels& levels, double th,
+                                         int orb_distance) {
+  const Vec3d center = T_cam_world.inverse().translation();
+  std::vector<MapPointId> found;
+  for (const MapPointId pid : frame_points) {
+    if (pid >= 0) found.push_back(pid);
+  }
+  std::sort(found.begin(), found.end());
+  RotationHistogram histogram;
+  std::vector<std::pair<int, MapPointId>> added;
+  for (std::size_t i = 0; i < kf.size(); ++i) {
+    const MapPointId pid = kf.map_points[i];
+    if (!map.valid(pid) || std::binary_search(found.begin(), found.end(), pid)) continue;
+    const MapPoint& p = map.point(pid);
+    const auto uv = camera.project_checked(T_cam_world * p.p_world);
+    if (!uv || !data.in_image(*uv)) continue;
+    const double dist = (p.p_world - center).norm();
+    if (dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance) continue;
+    const int level = levels.predict_level(dist, p.max_distance);
+    const double r = th * levels.s(level);
+    const auto candidates = data.grid.features_in_area(static_cast<float>(uv->x()), static_cast<float>(uv->y()),
+                                                       static_cast<float>(r), level - 1, level + 1);
+    if (candidates.empty()) continue;
+    const DescriptorMatch m = best_two_matches(p.descriptor, data.features, candidates,
+                                               [&](std::size_t j) { return frame_points[j] >= 0; });
+    if (m.index < 0 || m.distance > orb_distance) continue;
+    frame_points[static_cast<std::size_t>(m.index)] = pid;
+    histogram.add(kf.data->keypoint(i).angle, data.keypoint(static_cast<std::size_t>(m.index)).angle, m.index);
+    added.emplace_back(m.index, pid);
+  }
+  int n = static_cast<int>(added.size());
+  for (const int j : histogram.rejected()) {
+    frame_points[static_cast<std::size_t>(j)] = kNone;
+    --n;
+  }
+  return n;
 }
 
 /// ORB-SLAM3 ORBmatcher::Fuse(KF, vpMapPoints, th = 3): projects each point into the keyframe (depth, bounds,

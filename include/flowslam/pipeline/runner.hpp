@@ -52,6 +52,7 @@ struct RunSummary {
   std::size_t keyframes = 0;       ///< good keyframes of the largest map
   std::size_t map_points = 0;      ///< good points of the largest map
   int maps = 0;
+  int relocalizations = 0;
   double mean_ms_per_frame = 0.0;  ///< image loading + tracking (local mapping excluded)
   double mean_tracking_ms = 0.0;
   double mean_mapping_ms_per_keyframe = 0.0;
@@ -157,6 +158,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   s.frames = n;
   s.init_frame = slam.init_frame();
   s.maps = slam.num_maps();
+  s.relocalizations = slam.relocalizations();
   const int largest = slam.largest_map();
   s.trajectory = slam.trajectory(largest);
   s.keyframe_trajectory = slam.keyframe_trajectory(largest);
@@ -183,7 +185,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   o << "  \"frames\": " << s.frames << ",\n  \"tracked_frames\": " << s.tracked_frames << ",\n";
   o << "  \"init_frame\": " << (s.init_frame ? std::to_string(*s.init_frame) : "null") << ",\n";
   o << "  \"keyframes\": " << s.keyframes << ",\n  \"map_points\": " << s.map_points << ",\n  \"maps\": " << s.maps
-    << ",\n";
+    << ",\n  \"relocalizations\": " << s.relocalizations << ",\n";
   o << "  \"mean_ms_per_frame\": " << s.mean_ms_per_frame << ",\n  \"mean_tracking_ms\": " << s.mean_tracking_ms
     << ",\n  \"mean_mapping_ms_per_keyframe\": " << s.mean_mapping_ms_per_keyframe;
   if (s.ate) {

@@ -13,12 +13,15 @@
 #include <set>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "flowslam/core/error.hpp"
+#include "flowslam/frontend/orb_matcher.hpp"
+#include "flowslam/geometry/pnp.hpp"
 #include "flowslam/io/trajectory.hpp"
 #include "flowslam/pipeline/concepts.hpp"
 #include "flowslam/pipeline/context.hpp"
@@ -135,6 +138,8 @@ class Slam {
   void shutdown() { mapper_.stop(); }
 
   [[nodiscard]] TrackingState state() const { return state_; }
+  /// Successful relocalizations so far.
+  [[nodiscard]] int relocalizations() const { return relocalizations_; }
   /// 0-based index of the frame at which the first initial map was created.
   [[nodiscard]] std::optional<std::int64_t> init_frame() const { return init_frame_; }
   [[nodiscard]] int num_maps() const {
@@ -258,10 +263,15 @@ class Slam {
         }
       }
     } else if (state_ == TrackingState::recently_lost) {
-      // Relocalization against the keyframe database comes with loop closing; until then the tracker waits out
-      // ORB-SLAM3's 3-s window and then starts a new map.
-      const double lost_s = static_cast<double>(current_.stamp - lost_stamp_) * 1e-9;
-      if (lost_s > ctx_.config.recently_lost_timeout_s) state_ = TrackingState::lost;
+      ok = relocalize(map, result);
+      if (ok) ok = track_local_map(map, result);  // with the recently-lost radius 15 and > 10 inliers
+      if (ok) {
+        state_ = TrackingState::ok;
+        ++relocalizations_;
+      } else {
+        const double lost_s = static_cast<double>(current_.stamp - lost_stamp_) * 1e-9;
+        if (lost_s > ctx_.config.recently_lost_timeout_s) state_ = TrackingState::lost;
+      }
     }
     if (state_ == TrackingState::lost) {
       start_new_map_or_reset();
@@ -510,6 +520,78 @@ class Slam {
     return inliers >= th.local_map_min_inliers;
   }
 
+  // Relocalization (spec §6.5): keyframe-database candidates → SearchByBoW (0.75, ≥ 15) → EPnP RANSAC (seeded) →
+  // motion-only BA, with the guided searches th 10 / ORB 100 then th 3 / ORB 64; accepted at ≥ 50 inliers. The
+  // candidates are tried one after the other with a full RANSAC each (ORB-SLAM3 interleaves 5 iterations per candidate).
+  bool relocalize(Map& map, TrackResult& result) {
+    current_.data->compute_bow(*ctx_.vocabulary);
+    const auto candidates = map.database().relocalization_candidates(
+        current_.data->bow, *ctx_.vocabulary, [&](KeyFrameId k) -> const KeyFrame& { return map.keyframe(k); });
+    const int min_inliers = ctx_.config.relocalization_min_inliers;
+    for (const KeyFrameId k : candidates) {
+      const KeyFrame& kf = map.keyframe(k);
+      std::vector<char> usable(kf.size(), 0);
+      for (std::size_t i = 0; i < kf.size(); ++i) usable[i] = map.valid(kf.map_points[i]) ? 1 : 0;
+      const auto pairs = search_by_bow(kf.data->feature_vector, kf.data->features, usable, current_.data->feature_vector,
+                                       current_.data->features, {}, ctx_.config.relocalization_ratio, true);
+      if (static_cast<int>(pairs.size()) < ctx_.config.relocalization_min_matches) continue;
+      std::vector<Vec3d> points;
+      std::vector<Vec2d> pixels;
+      for (const auto& [i1, i2] : pairs) {
+        points.push_back(map.point(kf.map_points[static_cast<std::size_t>(i1)]).p_world);
+        pixels.push_back(current_.data->pixels[static_cast<std::size_t>(i2)]);
+      }
+      PnpRansacConfig pnp_config;  // ORB-SLAM3: p 0.99, 300 iterations, minInliers max(10, 0.5 N)
+      pnp_config.min_inliers = std::max(10, static_cast<int>(0.5 * static_cast<double>(pairs.size())));
+      const auto pnp = std::visit([&](const auto& cam) { return solve_pnp_ransac(points, pixels, cam, pnp_config); },
+                                  ctx_.camera.variant());
+      if (!pnp) continue;
+      current_.clear_matches();
+      for (const int j : pnp->inliers) {
+        const auto& [i1, i2] = pairs[static_cast<std::size_t>(j)];
+        current_.map_points[static_cast<std::size_t>(i2)] = kf.map_points[static_cast<std::size_t>(i1)];
+      }
+      current_.T_cam_world = pnp->T_cam_world;
+      const auto refine = [&] {
+        optimize_frame_pose(current_, map, ctx_.camera, ctx_.levels(), ctx_.weighting, ctx_.backend);
+        int good = 0;
+        for (std::size_t i = 0; i < current_.size(); ++i) {
+          if (current_.map_points[i] < 0) continue;
+          if (current_.outlier[i]) {
+            current_.map_points[i] = kNone;
+            current_.outlier[i] = false;
+          } else {
+            ++good;
+          }
+        }
+        return good;
+      };
+      int good = refine();
+      if (good < 10) continue;
+      if (good < min_inliers) {
+        const int extra = search_keyframe_by_projection(map, kf, *current_.data, current_.map_points,
+                                                        current_.T_cam_world, ctx_.camera, ctx_.levels(), 10.0, 100);
+        if (good + extra >= min_inliers) {
+          good = refine();
+          if (good > 30 && good < min_inliers) {
+            const int more = search_keyframe_by_projection(map, kf, *current_.data, current_.map_points,
+                                                           current_.T_cam_world, ctx_.camera, ctx_.levels(), 3.0, 64);
+            if (good + more >= min_inliers) good = refine();
+          }
+        }
+      }
+      if (good >= min_inliers) {
+        last_relocalization_frame_ = current_.id;
+        reference_kf_ = k;
+        current_.reference_kf = k;
+        result.inliers = good;
+        return true;
+      }
+    }
+    current_.clear_matches();
+    return false;
+  }
+
   // UpdateLocalKeyFrames: voters, then 10 best covisibles / a child / the parent per keyframe up to 80 (spec §6.4).
   void update_local_keyframes(Map& map) {
     votes_.assign(map.keyframes().size(), 0);
@@ -669,6 +751,7 @@ class Slam {
   std::int64_t last_relocalization_frame_ = -1000000;
   TimestampNs lost_stamp_ = 0;
   std::optional<std::int64_t> init_frame_;
+  int relocalizations_ = 0;
   std::vector<KeyFrameId> local_keyframes_;
   std::vector<MapPointId> local_points_;
   std::vector<int> votes_;            // per keyframe, scratch of update_local_keyframes
