@@ -20,7 +20,7 @@ function(flowslam_add_test name)
 endfunction()
 
 # One folder per module; FLOWSLAM_TEST_MODULES selects a subset (e.g. -DFLOWSLAM_TEST_MODULES="eval;io").
-set(FLOWSLAM_TEST_MODULES "core;lie;geometry;io;eval;sim;consumer;nn;features;backend;frontend;map;pipeline;flow;tools" CACHE STRING "Test folders to build")
+set(FLOWSLAM_TEST_MODULES "core;lie;geometry;io;eval;sim;consumer;nn;features;backend;frontend;map;pipeline;flow;tools;compile_fail" CACHE STRING "Test folders to build")
 foreach(module IN LISTS FLOWSLAM_TEST_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})

@@ -5,3 +5,5 @@ target_link_libraries(flowslam_run PRIVATE flowslam::flowslam flowslam_warnings)
 target_compile_definitions(flowslam_run PRIVATE
   FLOWSLAM_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/models/vocabulary/flowslam_orb_k10_L5.bin")
 install(TARGETS flowslam_run)
+target_compile_definitions(flowslam_run PRIVATE
+  FLOWSLAM_DEFAULT_FLOW_WEIGHTS="${PROJECT_SOURCE_DIR}/models/flow/flowgru_s.safetensors")

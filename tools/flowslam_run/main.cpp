@@ -18,6 +18,9 @@
 #ifndef FLOWSLAM_DEFAULT_VOCABULARY
 #define FLOWSLAM_DEFAULT_VOCABULARY ""
 #endif
+#ifndef FLOWSLAM_DEFAULT_FLOW_WEIGHTS
+#define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
+#endif
 
 namespace {
 
@@ -26,7 +29,10 @@ constexpr const char* kUsage = R"(usage: flowslam_run DATASET [options]
 Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FPV or an image folder).
 
   --format NAME          auto (default), tartanair, euroc, tum, kitti, uzh_fpv, image_folder
-  --preset NAME          orbslam3 (default)
+  --preset NAME          orbslam3 (default), orbslam3-of, orbslam3-of-u (learned association / + uncertainty)
+  --flow NAME            flow network of the -of presets: flowgru (default, the paper's) or dis (OpenCV DIS,
+                         medium preset, forward-backward confidence)
+  --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
   --settings YAML        ORB-SLAM3 settings file (camera, Camera.newWidth/newHeight, ORBextractor.*)
   --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
                          (default: the committed models/vocabulary file)
@@ -68,6 +74,7 @@ void write_text(const std::string& path, const std::string& text) {
 int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
+  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS;
   bool threaded = false, quiet = false;
   flowslam::RunOptions options;
   for (int i = 1; i < argc; ++i) {
@@ -81,6 +88,8 @@ int main(int argc, char** argv) {
       return 0;
     } else if (a == "--format") format = value();
     else if (a == "--preset") preset = value();
+    else if (a == "--flow") flow = value();
+    else if (a == "--weights") weights = value();
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
@@ -101,7 +110,10 @@ int main(int argc, char** argv) {
     else usage_error("more than one dataset given");
   }
   if (!dataset_path) usage_error("no dataset given");
-  if (preset != "orbslam3") usage_error("unknown preset '" + preset + "' (available: orbslam3)");
+  if (preset != "orbslam3" && preset != "orbslam3-of" && preset != "orbslam3-of-u") {
+    usage_error("unknown preset '" + preset + "' (available: orbslam3, orbslam3-of, orbslam3-of-u)");
+  }
+  if (flow != "flowgru" && flow != "dis") usage_error("unknown --flow '" + flow + "' (available: flowgru, dis)");
   options.progress = !quiet;
   try {
     const auto dataset = flowslam::open_dataset(*dataset_path, format,
@@ -112,14 +124,42 @@ int main(int argc, char** argv) {
     flowslam::SlamConfig config;
     config.fps = calib.fps;
     config.scheduling = threaded ? flowslam::Scheduling::threaded : flowslam::Scheduling::sequential;
-    flowslam::OrbMatchingConfig orb;
-    orb.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
-    flowslam::OrbSlam3 slam(camera, load_vocabulary(vocabulary), config, flowslam::OrbMatching(orb), {}, {},
-                            cv::Size(calib.width, calib.height));
-    const flowslam::RunSummary s = flowslam::run_sequence(slam, dataset, options);
+    const auto voc = load_vocabulary(vocabulary);
+    const cv::Size input(calib.width, calib.height);
+    flowslam::RunSummary s;
+    if (preset == "orbslam3") {
+      flowslam::OrbMatchingConfig orb;
+      orb.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
+      flowslam::OrbSlam3 slam(camera, voc, config, flowslam::OrbMatching(orb), {}, {}, input);
+      s = flowslam::run_sequence(slam, dataset, options);
+    } else {
+      // The flow presets (issue #6): FlowAssociation<Net> with the paper's 7-inlier tracking threshold; the level-0
+      // extractor keeps the settings' feature budget and FAST thresholds.
+      const flowslam::SlamConfig flow_config = flowslam::flow_variant_config(config);
+      flowslam::FlowAssociationConfig fa;
+      fa.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
+      fa.extractor.n_levels = 1;
+      const auto run_with = [&]<class Net>(std::shared_ptr<Net> net) {
+        if (preset == "orbslam3-of") {
+          flowslam::OrbSlam3OFWith<Net> slam(camera, voc, flow_config, flowslam::FlowAssociation<Net>(net, fa), {}, {},
+                                             input);
+          return flowslam::run_sequence(slam, dataset, options);
+        }
+        flowslam::OrbSlam3OFUWith<Net> slam(camera, voc, flow_config, flowslam::FlowAssociation<Net>(net, fa), {}, {},
+                                            input);
+        return flowslam::run_sequence(slam, dataset, options);
+      };
+      if (flow == "dis") {
+        s = run_with(std::make_shared<flowslam::DisFlow>(
+            flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
+      } else {
+        s = run_with(std::make_shared<flowslam::FlowGRUNet>(weights));
+      }
+    }
     if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);
     if (kf_out) flowslam::write_trajectory(*kf_out, s.keyframe_trajectory, flowslam::TrajectoryFormat::tum);
-    const std::string summary = flowslam::summary_json(s, preset, dataset.name());
+    const std::string summary =
+        flowslam::summary_json(s, preset == "orbslam3" ? preset : preset + " (" + flow + ")", dataset.name());
     if (json) write_text(*json, summary);
     if (csv) write_text(*csv, flowslam::frames_csv(s));
     std::fputs(summary.c_str(), stdout);

@@ -43,14 +43,15 @@ struct PoseProblem {
 
 /// Motion-only BA schedule (spec §6.6): 4 rounds × 10 LM iterations, each round restarting from the initial
 /// pose (the ORB-SLAM2/3 quirk), χ² re-classification of every edge after each round, Huber δ = √5.991 on the
-/// whitened error in the first 3 rounds, early stop when fewer than 10 edges remain inliers.
+/// whitened error in the first 3 rounds, early stop when the problem has fewer than 10 edges (all of them, outliers
+/// included, as ORB-SLAM3's optimizer.edges().size() < 10).
 struct PoseOptimizationConfig {
   int rounds = 4;
   int iterations_per_round = 10;
   int robust_rounds = 3;  ///< rounds 1..robust_rounds use Huber; later rounds plain least squares
   double chi2 = kChi2Mono;
   double huber_delta = std::sqrt(kChi2Mono);
-  int min_edges = 10;
+  int min_edges = 10;  ///< fewer matches than this: one round only
   bool reset_each_round = true;  ///< ORB-SLAM3 restarts each round from the initial pose
 };
 

@@ -44,15 +44,16 @@ struct FlowMatch {
 
 /// The paper's association rule (Cioffi & Scaramuzza, §III; spec §12): the source keypoint at p is predicted at
 /// p + flow(p) in the target and matched to the closest target keypoint closer than `radius` px (Euclidean, strict
-/// as GetFeaturesInArea's window), else it is not visible in the target. One-to-one: when several sources pick the same target keypoint, the closest
-/// prediction keeps it (ties: the lower source index) and the others are not visible — they are not re-assigned
-/// to a farther keypoint. Only targets with `usable(j)` are candidates; `accept(i, j)`, when given, is a geometric
-/// test of the chosen pair (local mapping's epipolar test) applied before the one-to-one resolution, so a rejected
-/// pair blocks nobody. Predictions outside [0, w) × [0, h) of the flow field are not visible. Sorted by source.
+/// as GetFeaturesInArea's window), else it is not visible in the target. One-to-one: when several sources pick the
+/// same target keypoint, the closest prediction keeps it (ties: the lower source index) and the others are not
+/// visible — they are not re-assigned to a farther keypoint. Only targets with `usable(j)` are candidates;
+/// `accept(i, j)`, when given, is a geometric test of the chosen pair (local mapping's epipolar test) applied
+/// before the one-to-one resolution, so a rejected pair blocks nobody. Predictions outside [0, w) × [0, h) of the
+/// flow field are not visible. Sorted by source.
 ///
-/// `source_points[k]` is the pixel of source keypoint `sources[k]`; `target_points` are all the target keypoints'
-/// pixels (the positions `target_grid` was built on). The candidate search uses FeatureGrid::features_in_area
-/// (ORB-SLAM3 GetFeaturesInArea, a square window), then the Euclidean distance.
+/// `source_points[k]` is the pixel of source keypoint `sources[k]`; `target_keypoints` are all the target's keypoints
+/// (the positions `target_grid` was built on). The candidate search uses FeatureGrid::features_in_area (ORB-SLAM3
+/// GetFeaturesInArea, a square window), then the Euclidean distance.
 template <class Usable, class Accept>
 [[nodiscard]] std::vector<FlowMatch> match_by_flow(std::span<const int> sources, std::span<const Vec2f> source_points,
                                                    const FlowField& flow, const FeatureGrid& target_grid,
@@ -60,8 +61,8 @@ template <class Usable, class Accept>
                                                    Usable&& usable, Accept&& accept) {
   FLOWSLAM_ASSERT(sources.size() == source_points.size(), "match_by_flow: one point per source index");
   if (target_grid.size() != target_keypoints.size()) {
-    throw Error("match_by_flow: the target grid holds " + std::to_string(target_grid.size()) + " keypoints, the target has " +
-                std::to_string(target_keypoints.size()));
+    throw Error("match_by_flow: the target grid holds " + std::to_string(target_grid.size()) +
+                " keypoints, the target has " + std::to_string(target_keypoints.size()));
   }
   std::vector<FlowMatch> best_of_target(target_keypoints.size());  // target = -1: unclaimed
   const float r2 = radius * radius;
@@ -264,7 +265,8 @@ class FlowAssociation {
   /// the later keyframe with the 2-px rule, both keypoints without a map point and `accept` true, the confidence
   /// sampled at the earlier keyframe's keypoint; otherwise ORB-SLAM3's SearchForTriangulation (confidence 1).
   std::vector<KeypointPair> triangulation_matches(const KeyFrame& kf1, const KeyFrame& kf2, const Map& map,
-                                                  const Vocabulary& /*voc*/, const std::function<bool(int, int)>& accept) {
+                                                  const Vocabulary& /*voc*/,
+                                                  const std::function<bool(int, int)>& accept) {
     note_keyframe(kf1.frame_id);
     note_keyframe(kf2.frame_id);
     std::vector<char> usable1(kf1.size()), usable2(kf2.size());
@@ -297,7 +299,8 @@ class FlowAssociation {
           if (forward) out.push_back({m.source, m.target, m.confidence});
           else out.push_back({m.target, m.source, m.confidence});
         }
-        std::sort(out.begin(), out.end(), [](const KeypointPair& a, const KeypointPair& b) { return a.index1 < b.index1; });
+        std::sort(out.begin(), out.end(),
+                  [](const KeypointPair& a, const KeypointPair& b) { return a.index1 < b.index1; });
         return out;
       }
     }
@@ -393,7 +396,9 @@ class FlowAssociation {
   std::vector<FlowMatch> match(const FrameData& source, const std::vector<int>& sources, const FlowField& flow,
                                const FrameData& target) const {
     std::vector<Vec2f> points(sources.size());
-    for (std::size_t k = 0; k < sources.size(); ++k) points[k] = source.keypoint(static_cast<std::size_t>(sources[k])).pt;
+    for (std::size_t k = 0; k < sources.size(); ++k) {
+      points[k] = source.keypoint(static_cast<std::size_t>(sources[k])).pt;
+    }
     return match_by_flow(sources, points, flow, target.grid, target.features.keypoints, config_.match_radius);
   }
 

@@ -127,6 +127,10 @@ class Slam {
     ctx_.maps.push_back(std::make_unique<Map>(0));
     records_.clear();
     state_ = TrackingState::no_images_yet;
+    last_stamp_.reset();  // a replay of the same stamps is accepted after a reset
+    first_frame_id_ = next_frame_id_;  // frame ids keep increasing (a frontend may cache by id); init_frame counts anew
+    relocalizations_ = 0;
+    last_relocalization_frame_ = -1000000;
     init_frame_.reset();
     ini_frame_.reset();
     velocity_.reset();
@@ -140,7 +144,7 @@ class Slam {
   [[nodiscard]] TrackingState state() const { return state_; }
   /// Successful relocalizations so far.
   [[nodiscard]] int relocalizations() const { return relocalizations_; }
-  /// 0-based index of the frame at which the first initial map was created.
+  /// 0-based index (since construction or the last reset()) of the frame at which the first initial map was created.
   [[nodiscard]] std::optional<std::int64_t> init_frame() const { return init_frame_; }
   [[nodiscard]] int num_maps() const {
     std::lock_guard lock(ctx_.mutex);
@@ -430,7 +434,7 @@ class Slam {
     last_keyframe_frame_ = current_.id;
     velocity_.reset();
     state_ = TrackingState::ok;
-    if (!init_frame_) init_frame_ = current_.id;
+    if (!init_frame_) init_frame_ = current_.id - first_frame_id_;
     // The initialization's reference frame is tracked too (it is the first keyframe).
     TrackedFrame r;
     r.frame_id = ini_frame_->id;
@@ -740,6 +744,7 @@ class Slam {
   cv::Size input_size_;
   TrackingState state_ = TrackingState::no_images_yet;
   std::int64_t next_frame_id_ = 0;
+  std::int64_t first_frame_id_ = 0;  // id of the first frame since construction or the last reset()
   std::optional<TimestampNs> last_stamp_;
   Frame current_, last_;
   std::optional<Frame> ini_frame_;

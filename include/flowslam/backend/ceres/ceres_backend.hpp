@@ -89,7 +89,7 @@ class CeresBackend {
   /// `iterations_per_round` LM iterations (dense normal equations, 6 unknowns); each round starts from the
   /// initial pose (reset_each_round) and holds only the current inliers, with HuberLoss(huber_delta) in the first
   /// robust_rounds rounds; after each round every match (earlier outliers included) is re-classified by
-  /// χ² > chi2; the schedule stops once fewer than min_edges inliers remain. The pose of the last round is
+  /// χ² > chi2; with fewer than min_edges matches in all the schedule stops after the first round. The pose of the last round is
   /// written back.
   ///
   /// @return N − outliers; 0 (pose untouched, every match flagged an outlier) when N < 3.
@@ -165,7 +165,9 @@ int CeresBackend::optimize_pose(const Camera& camera, PoseProblem& problem) cons
       outlier[i] = costs[i].chi2(pose) > cfg.chi2;
       if (outlier[i]) ++bad;
     }
-    if (static_cast<int>(n - bad) < cfg.min_edges) break;
+    // ORB-SLAM3 stops when the graph has fewer than 10 edges — all edges, outliers included (optimizer.edges()), so a
+    // poor first round (few inliers) still gets the later rounds, each restarting from the initial pose.
+    if (static_cast<int>(n) < cfg.min_edges) break;
   }
   if (!optimized) {
     // No round ran (rounds ≤ 0): classify at the initial pose and leave it untouched.

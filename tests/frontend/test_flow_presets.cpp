@@ -1,0 +1,184 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Tests: the flow presets end to end (FlowAssociation<DisFlow> with uniform and learned-confidence weighting) beside
+// OrbSlam3, on the first frames of the synthetic tartan-like easy_00 rendered in memory.
+// Ceres (through presets.hpp) pulls in glog, whose CHECK replaces Catch2's: include it first, then Catch2.
+#include "flowslam/pipeline/presets.hpp"
+#undef CHECK
+
+#include <catch2/catch.hpp>
+
+#include <chrono>
+#include <cstddef>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "flowslam/eval/evaluate.hpp"
+#include "flowslam/features/vocabulary.hpp"
+#include "flowslam/io/camera_factory.hpp"
+#include "flowslam/sim/sequence.hpp"
+#include "flowslam/sim/suites.hpp"
+#include "flowslam/sim/writer.hpp"
+
+using namespace flowslam;
+
+namespace {
+
+constexpr int kFrames = 60;
+
+std::shared_ptr<const Vocabulary> vocabulary() {
+  static const auto voc = std::make_shared<const Vocabulary>(Vocabulary::load_binary(
+      (std::filesystem::path(FLOWSLAM_SOURCE_DIR) / "models" / "vocabulary" / "flowslam_orb_k10_L5.bin").string()));
+  return voc;
+}
+
+/// The first kFrames frames of easy_00 (gray images, stamps, GT), rendered once per process.
+struct Segment {
+  std::vector<cv::Mat> images;
+  std::vector<TimestampNs> stamps;
+  Trajectory gt;
+  double fps = 0.0;
+  CameraCalibration calibration;
+};
+const Segment& easy_00() {
+  static const Segment seg = [] {
+    const sim::SequenceSpec spec = sim::sequence_spec("easy_00");
+    sim::SequenceGenerator gen(spec);
+    Segment s;
+    s.fps = spec.fps;
+    s.calibration = sim::sequence_settings(spec).camera;
+    for (int i = 0; i < kFrames && i < gen.size(); ++i) {
+      s.images.push_back(gen.render(i).image);
+      s.stamps.push_back(gen.stamp_ns(i));
+      s.gt.stamps_ns.push_back(gen.stamp_ns(i));
+      s.gt.poses.push_back(gen.pose(i));
+    }
+    return s;
+  }();
+  return seg;
+}
+
+/// DIS with the forward-backward confidence (a real per-pixel confidence for OF-U); the ultrafast preset keeps
+/// the test in seconds (PRESET_MEDIUM triples the local-mapping time: ~6 flows per keyframe, two DIS calls each).
+DisFlow dis() { return DisFlow(DisFlowOptions{cv::DISOpticalFlow::PRESET_ULTRAFAST, true}); }
+
+template <class S>
+std::unique_ptr<S> make_slam(const Segment& seg, Scheduling scheduling = Scheduling::sequential) {
+  const AnyCamera camera = make_camera(seg.calibration);
+  if constexpr (std::is_same_v<S, OrbSlam3>) {
+    SlamConfig config;
+    config.fps = seg.fps;
+    config.scheduling = scheduling;
+    return std::make_unique<S>(camera, vocabulary(), config);
+  } else {
+    SlamConfig config = flow_variant_config();
+    config.fps = seg.fps;
+    config.scheduling = scheduling;
+    return std::make_unique<S>(camera, vocabulary(), config, FlowAssociation<DisFlow>(dis()));
+  }
+}
+
+struct Figures {
+  std::optional<std::int64_t> init_frame;
+  std::size_t after_init = 0, tracked_after = 0, keyframes_made = 0, maps = 0, map_points = 0;
+  double ate_t = -1.0, path = 0.0, seconds = 0.0;
+  double below_one = 0.0;  ///< fraction of the keyframes' point observations with a confidence < 1
+};
+
+template <class S>
+Figures run(S& slam, const Segment& seg) {
+  Figures f;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::size_t i = 0; i < seg.images.size(); ++i) f.keyframes_made += slam.track(seg.images[i], seg.stamps[i]).keyframe;
+  slam.shutdown();
+  f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  f.init_frame = slam.init_frame();
+  f.maps = static_cast<std::size_t>(slam.num_maps());
+  if (f.init_frame) {
+    for (const TrackedFrame& r : slam.frame_records()) {
+      if (r.frame_id <= *f.init_frame) continue;
+      ++f.after_init;
+      f.tracked_after += r.has_pose ? 1 : 0;
+    }
+  }
+  const Trajectory est = slam.trajectory();
+  if (est.size() >= 3) {
+    EvaluationConfig config;
+    config.time_arithmetic = TimeArithmetic::exact;
+    f.ate_t = evaluate_trajectory(seg.gt, est, config).ate_t.rmse;
+    for (std::size_t i = 1; i < seg.gt.size(); ++i) {
+      if (seg.gt.stamps_ns[i - 1] >= est.stamps_ns.front() && seg.gt.stamps_ns[i] <= est.stamps_ns.back()) {
+        f.path += (seg.gt.poses[i].translation() - seg.gt.poses[i - 1].translation()).norm();
+      }
+    }
+  }
+  slam.with_map([&](const Map& map) {
+    std::size_t obs = 0, low = 0;
+    for (const KeyFrameId k : map.good_keyframes()) {
+      const KeyFrame& kf = map.keyframe(k);
+      for (std::size_t i = 0; i < kf.size(); ++i) {
+        if (!map.valid(kf.map_points[i])) continue;
+        ++obs;
+        low += kf.confidence[i].minCoeff() < 1.0f ? 1 : 0;
+      }
+    }
+    f.map_points = map.num_points();
+    f.below_one = obs > 0 ? static_cast<double>(low) / static_cast<double>(obs) : 0.0;
+    return 0;
+  });
+  return f;
+}
+
+template <class S>
+std::string describe(const Figures& f) {
+  std::string name = std::is_same_v<S, OrbSlam3> ? "OrbSlam3" : std::is_same_v<S, OrbSlam3OFWith<DisFlow>> ? "OF(DIS)" : "OF-U(DIS)";
+  return name + ": init " + std::to_string(f.init_frame.value_or(-1)) + ", tracked " + std::to_string(f.tracked_after) +
+         "/" + std::to_string(f.after_init) + ", keyframes " + std::to_string(f.keyframes_made) + ", maps " +
+         std::to_string(f.maps) + ", points " + std::to_string(f.map_points) + ", ATE_T " + std::to_string(f.ate_t) +
+         " m over " + std::to_string(f.path) + " m, conf<1 " + std::to_string(f.below_one) + ", " +
+         std::to_string(f.seconds) + " s";
+}
+
+}  // namespace
+
+static_assert(FrontendPolicy<FlowAssociation<FlowGRUNet>>);
+static_assert(std::is_same_v<OrbSlam3OF, Slam<FlowAssociation<FlowGRUNet>, UniformWeighting, CeresBackend>>);
+static_assert(std::is_same_v<OrbSlam3OFU, Slam<FlowAssociation<FlowGRUNet>, LearnedConfidenceWeighting, CeresBackend>>);
+
+TEST_CASE("flow_variant_config: frame-to-frame and frame-to-keyframe tracking fail below 7 inliers",
+          "[frontend][presets]") {
+  const SlamConfig c = flow_variant_config();
+  CHECK(c.thresholds.frame_min_inliers == 7);
+  CHECK(c.thresholds.local_map_min_inliers == SlamConfig{}.thresholds.local_map_min_inliers);
+  SlamConfig threaded;
+  threaded.scheduling = Scheduling::threaded;
+  CHECK(flow_variant_config(threaded).scheduling == Scheduling::threaded);
+}
+
+TEMPLATE_TEST_CASE("the three presets on easy_00: initialize early, track every frame after, ATE below 0.2 % of the path",
+                   "[frontend][presets][integration]", OrbSlam3, OrbSlam3OFWith<DisFlow>, OrbSlam3OFUWith<DisFlow>) {
+  const Segment& seg = easy_00();
+  REQUIRE(seg.images.size() == static_cast<std::size_t>(kFrames));
+  auto slam = make_slam<TestType>(seg);
+  const Figures f = run(*slam, seg);
+  WARN(describe<TestType>(f));
+  REQUIRE(f.init_frame);
+  CHECK(*f.init_frame <= 5);
+  CHECK(f.tracked_after == f.after_init);
+  CHECK(f.maps == 1);
+  CHECK(f.keyframes_made >= 3);
+  REQUIRE(f.path > 0.0);
+  CHECK(f.ate_t < 0.002 * f.path);  // measured 0.04–0.05 % (2.4–2.9 mm over 5.7 m)
+  if constexpr (std::is_same_v<TestType, OrbSlam3>) {
+    CHECK(f.below_one == 0.0);  // descriptor matches carry confidence 1
+  } else {
+    // The flow associations carry DIS's forward-backward confidence into the keyframes (OF stores it too, unused).
+    CHECK(f.below_one > 0.3);
+    CHECK(slam->context().frontend.cache_size() <= 12 + 16 + 1);
+  }
+}
