@@ -37,6 +37,7 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
                          (default: the committed models/vocabulary file)
   --threaded             local mapping in its own thread (default: sequential, deterministic)
+  --realtime             feed frames at their time stamps (sleep until due), as ORB-SLAM3's examples do
   --max-frames N         stop after N frames
   --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
   --out FILE             all-frame trajectory (TUM, T_world_cam; tracked frames of the largest map)
@@ -93,6 +94,7 @@ int main(int argc, char** argv) {
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
+    else if (a == "--realtime") options.realtime = true;
     else if (a == "--quiet") quiet = true;
     else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));
     else if (a == "--blackout") {

@@ -8,6 +8,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -41,6 +42,9 @@ struct RunFaults {
 struct RunOptions {
   std::size_t max_frames = 0;  ///< 0: all
   bool progress = false;       ///< a progress bar on stderr
+  /// Feed the frames at their time stamps, as ORB-SLAM3's examples do (they sleep until the next frame is due): in
+  /// threaded mode this gives local mapping the time it has on a live camera, which drives keyframe insertion.
+  bool realtime = false;
   RunFaults faults{};
 };
 
@@ -111,10 +115,14 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   const std::size_t n = options.max_frames > 0 ? std::min(options.max_frames, dataset.size()) : dataset.size();
   double sum_frame_ms = 0.0, sum_track_ms = 0.0;
   std::size_t timed = 0;
+  const auto run_start = std::chrono::steady_clock::now();
   for (std::size_t i = 0; i < n; ++i) {
     FrameRow row;
     row.index = i;
     row.stamp = dataset.frames()[i].t_ns;
+    if (options.realtime) {
+      std::this_thread::sleep_until(run_start + std::chrono::nanoseconds(row.stamp - dataset.frames().front().t_ns));
+    }
     const auto t0 = std::chrono::steady_clock::now();
     cv::Mat image;
     try {

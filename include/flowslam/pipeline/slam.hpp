@@ -503,6 +503,9 @@ class Slam {
   }
 
   bool track_local_map(Map& map, TrackResult& result) {
+    for (MapPointId& pid : current_.map_points) {
+      if (pid >= 0 && !map.valid(pid)) pid = kNone;  // erased by local mapping since they were matched
+    }
     update_local_keyframes(map);
     update_local_points(map);
     search_local_points(map);
@@ -603,10 +606,6 @@ class Slam {
     for (std::size_t i = 0; i < current_.size(); ++i) {
       const MapPointId pid = current_.map_points[i];
       if (pid < 0) continue;
-      if (!map.valid(pid)) {
-        current_.map_points[i] = kNone;
-        continue;
-      }
       for (const auto& [kid, idx] : map.point(pid).observations) {
         if (votes_[static_cast<std::size_t>(kid)]++ == 0 && !map.keyframe(kid).bad) local_keyframes_.push_back(kid);
       }
@@ -664,10 +663,6 @@ class Slam {
     for (std::size_t i = 0; i < current_.size(); ++i) {
       const MapPointId pid = current_.map_points[i];
       if (pid < 0) continue;
-      if (!map.valid(pid)) {
-        current_.map_points[i] = kNone;
-        continue;
-      }
       ++map.point(pid).visible;
       map.point(pid).last_frame_seen = current_.id;
     }
