@@ -79,6 +79,10 @@ TEST_CASE("TartanAir: frames, default camera, times at 10 Hz", "[io][dataset][ta
   CHECK(img.type() == CV_8UC1);
   CHECK((img.cols == 640 && img.rows == 480));
   CHECK_THAT(error_of([&] { (void)d.load_image(3); }), Contains("out of range"));
+  // The RGB PNGs come back from cv::imread as BGR (b 10, g 120, r 240): the default converts them with their true
+  // channel order, 0.299 r + 0.587 g + 0.114 b = 143.3, not the 100.8 of ORB-SLAM3's swapped Camera.RGB 1 weights.
+  CHECK_FALSE(c.rgb);
+  CHECK(img.at<std::uint8_t>(0, 0) == 143);
 }
 
 TEST_CASE("TartanAir: NED poses become optical-frame poses, T = P T_ned Pᵀ", "[io][dataset][tartanair]") {

@@ -2,12 +2,7 @@
 // nn/ allocation discipline: after a warm-up call, the per-frame kernels make no heap allocation at all —
 // counted at the C allocator itself, so Eigen's GEMM internals, std::thread machinery and operator new are covered.
 //
-// How: this test executable defines malloc/calloc/realloc/free/aligned_alloc/posix_memalign/memalign, which the
-// dynamic linker resolves ahead of glibc's for the whole process, and forwards them to glibc's exported
-// __libc_* entry points while counting calls inside a measured window. glibc only, and not under ASan/TSan (which
-// interpose the allocator themselves); elsewhere the test reports itself skipped.
-#include <atomic>
-#include <cerrno>
+// (tests/support/alloc_counter.hpp: glibc only, no sanitizers; elsewhere the test reports itself skipped.)
 #include <cstddef>
 #include <random>
 
@@ -18,89 +13,15 @@
 #include "flowslam/nn/correlation.hpp"
 #include "flowslam/nn/layers/upsample.hpp"
 #include "reference.hpp"
-
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
-#define FLOWSLAM_NN_SANITIZED 1
-#endif
-#endif
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define FLOWSLAM_NN_SANITIZED 1
-#endif
-
-#if defined(__GLIBC__) && !defined(FLOWSLAM_NN_SANITIZED)
-#define FLOWSLAM_NN_COUNT_MALLOC 1
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-inline void count() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-
-void* malloc(std::size_t n) {
-  count();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  count();
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  count();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-void* aligned_alloc(std::size_t a, std::size_t n) {
-  count();
-  return __libc_memalign(a, n);
-}
-void* memalign(std::size_t a, std::size_t n) {
-  count();
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, std::size_t a, std::size_t n) {
-  count();
-  void* p = __libc_memalign(a, n);
-  if (p == nullptr) return ENOMEM;
-  *out = p;
-  return 0;
-}
-}
-#endif
+#include "support/alloc_counter.hpp"
 
 using namespace flowslam;
 using namespace flowslam::nn_test;
 
-namespace {
-
-/// Heap allocations made while `f` runs.
-template <class F>
-long allocations_during(F&& f) {
-#ifdef FLOWSLAM_NN_COUNT_MALLOC
-  g_allocations.store(0);
-  g_counting.store(true);
-  f();
-  g_counting.store(false);
-  return g_allocations.load();
-#else
-  f();
-  return -1;
-#endif
-}
-
-}  // namespace
+using flowslam::testing::allocations_during;
 
 TEST_CASE("the allocator counter sees allocations", "[nn][alloc]") {
-#ifndef FLOWSLAM_NN_COUNT_MALLOC
+#ifndef FLOWSLAM_TEST_COUNTS_MALLOC
   WARN("SKIPPED: allocation counting needs glibc without sanitizers");
   return;
 #else
@@ -112,7 +33,7 @@ TEST_CASE("the allocator counter sees allocations", "[nn][alloc]") {
 }
 
 TEST_CASE("a warmed-up ConvGRU loop, correlation lookup and upsampling allocate nothing", "[nn][alloc]") {
-#ifndef FLOWSLAM_NN_COUNT_MALLOC
+#ifndef FLOWSLAM_TEST_COUNTS_MALLOC
   WARN("SKIPPED: allocation counting needs glibc without sanitizers");
   return;
 #else
@@ -155,7 +76,7 @@ TEST_CASE("a warmed-up ConvGRU loop, correlation lookup and upsampling allocate 
 }
 
 TEST_CASE("a warmed-up DROID encoder forward allocates nothing", "[nn][alloc]") {
-#ifndef FLOWSLAM_NN_COUNT_MALLOC
+#ifndef FLOWSLAM_TEST_COUNTS_MALLOC
   WARN("SKIPPED: allocation counting needs glibc without sanitizers");
   return;
 #else

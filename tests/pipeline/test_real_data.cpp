@@ -53,12 +53,10 @@ TEST_CASE("OrbSlam3 on real TartanAir hospital P000 (189 frames, sequential)", "
        << s.mean_mapping_ms_per_keyframe << " ms/keyframe");
 
   CHECK(rejected == 0);
-  // Issue #4's target is initialization by frame 30 (ORB-SLAM3 v1.0 here: frame 25); the lead measured frame 37 for
-  // this implementation, so the test asserts what is measured with a small margin.
-  CHECK(init <= 40);
+  CHECK(init <= 30);  // issue #4: by frame 30 (ORB-SLAM3 v1.0 here: 25; measured 25 with TartanAir's true grey)
   CHECK(fraction >= 0.95);
   CHECK(s.maps == 1);
-  CHECK(s.ate->ate_t.rmse <= 0.59);     // issue #4: <= ORB-SLAM3's median 0.59 m (the lead measured 0.15 m)
+  CHECK(s.ate->ate_t.rmse <= 0.59);     // issue #4: <= ORB-SLAM3's median 0.59 m (measured 0.162 m)
   CHECK(early->ate_t.rmse <= 0.05);     // issue #4: <= 0.05 m over frames 25–100
   CHECK(s.trajectory.size() == s.tracked_frames);
   CHECK(s.keyframes >= 10);

@@ -409,18 +409,4 @@ template <class Accept>
   return num * num / den < 3.84 * sigma2;
 }
 
-/// ORB-SLAM3 MapPoint::PredictScale: ceil(log(max_distance / distance) / log(scale_factor)) clamped to
-/// [0, n_levels − 1].
-///
-/// max_distance is the map point's dmax = d_ref · s(octave_ref) (ORB-SLAM3 `mfMaxDistance`, spec §4.1). A distance
-/// ≤ 0 (or NaN) gives the coarsest level, a NaN ratio level 0.
-[[nodiscard]] inline int predict_octave(double distance, double max_distance, int n_levels, double scale_factor) {
-  FLOWSLAM_ASSERT(n_levels >= 1 && scale_factor > 1.0, "predict_octave: need n_levels >= 1 and scale_factor > 1");
-  if (!(distance > 0.0)) return n_levels - 1;
-  const double level = std::ceil(std::log(max_distance / distance) / std::log(scale_factor));
-  if (!(level >= 0.0)) return 0;  // negative, −inf (max_distance 0) or NaN
-  if (level >= static_cast<double>(n_levels - 1)) return n_levels - 1;
-  return static_cast<int>(level);
-}
-
 FLOWSLAM_END_NAMESPACE

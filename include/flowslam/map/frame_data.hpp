@@ -37,11 +37,9 @@ struct ScaleLevels {
   }
   [[nodiscard]] double s(int level) const { return scale.at(static_cast<std::size_t>(level)); }
   [[nodiscard]] double sig2(int level) const { return sigma2.at(static_cast<std::size_t>(level)); }
-  /// ORB-SLAM3 MapPoint::PredictScale: ceil(log(dmax / d) / log 1.2), clamped to [0, n_levels − 1].
+  /// ORB-SLAM3 MapPoint::PredictScale (predict_octave, features/keypoint.hpp).
   [[nodiscard]] int predict_level(double distance, double max_distance) const {
-    const double ratio = max_distance / distance;
-    const int level = static_cast<int>(std::ceil(std::log(ratio) / std::log(scale_factor)));
-    return std::clamp(level, 0, n_levels - 1);
+    return predict_octave(distance, max_distance, n_levels, scale_factor);
   }
 };
 

@@ -35,6 +35,13 @@ struct InitializationResult {
 /// set, from a std::mt19937_64(seed) by integer arithmetic — ORB-SLAM3's DUtils::Random is not portable), then
 /// reconstructs with ORB-SLAM3's ReconstructH / ReconstructF rules. `pts1`/`pts2` are pinhole pixels (undistorted
 /// with K). Returns nullopt when both scores are 0 or the selected model's reconstruction is rejected.
+///
+/// One deliberate difference: each minimal set is normalized by its own 8 points (Hartley's normalized 8-point),
+/// while ORB-SLAM3 normalizes all of a frame's keypoints once and reuses that for every set. The two differ only in
+/// the rank-2 projection of F (and the conditioning of H's DLT); with ORB-SLAM3's way, one of the 16 synthetic
+/// planar scenes of tests/pipeline/test_initializer.cpp initializes at v1.0's 0.50 ratio through a wrong F
+/// (6.3° rotation, 51° translation-direction error) instead of waiting, and the general scenes' minimal models are
+/// coarser (worst rotation 1.55° vs 1.29°). Hospital P000 initializes at frame 25 either way.
 inline std::optional<InitializationResult> initialize_two_view(std::span<const Vec2d> pts1, std::span<const Vec2d> pts2,
                                                                const Mat3d& K, const InitializerConfig& config = {}) {
   const std::size_t n = pts1.size();

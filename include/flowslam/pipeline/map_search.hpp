@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -22,6 +23,9 @@ struct PointInView {
   int level = 0;
   double view_cos = 1.0;
 };
+
+/// A viewing-cosine limit that accepts every viewing angle.
+inline constexpr double kNoViewingAngleLimit = -std::numeric_limits<double>::infinity();
 
 /// ORB-SLAM3 Frame::isInFrustum: positive depth (a valid projection), inside the image, distance within
 /// [0.8 dmin, 1.2 dmax], viewing angle to the mean normal with cos ≥ `view_cos_limit` (0.5 = 60°).
@@ -85,14 +89,14 @@ inline int search_keyframe_by_projection(const Map& map, const KeyFrame& kf, con
     const MapPointId pid = kf.map_points[i];
     if (!map.valid(pid) || std::binary_search(found.begin(), found.end(), pid)) continue;
     const MapPoint& p = map.point(pid);
-    const auto uv = camera.project_checked(T_cam_world * p.p_world);
-    if (!uv || !data.in_image(*uv)) continue;
-    const double dist = (p.p_world - center).norm();
-    if (dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance) continue;
-    const int level = levels.predict_level(dist, p.max_distance);
+    // isInFrustum without its viewing-angle test (ORB-SLAM3's keyframe variant checks none).
+    const auto view = in_frustum(p, T_cam_world, center, camera, data, levels, kNoViewingAngleLimit);
+    if (!view) continue;
+    const int level = view->level;
     const double r = th * levels.s(level);
-    const auto candidates = data.grid.features_in_area(static_cast<float>(uv->x()), static_cast<float>(uv->y()),
-                                                       static_cast<float>(r), level - 1, level + 1);
+    const auto candidates = data.grid.features_in_area(static_cast<float>(view->pixel.x()),
+                                                       static_cast<float>(view->pixel.y()), static_cast<float>(r),
+                                                       level - 1, level + 1);
     if (candidates.empty()) continue;
     const DescriptorMatch m = best_two_matches(p.descriptor, data.features, candidates,
                                                [&](std::size_t j) { return frame_points[j] >= 0; });

@@ -32,6 +32,10 @@ inline constexpr double kTartanAirFps = 10.0;
   c.cx = 320.0;
   c.cy = 240.0;
   c.fps = kTartanAirFps;
+  // TartanAir's images are RGB PNGs, which cv::imread hands back as BGR: Camera.RGB 0 (COLOR_BGR2GRAY) gives their
+  // true luminance. (ORB-SLAM3's TUM/EuRoC files say 1, which on a BGR buffer swaps the red and blue weights; on
+  // hospital P000 that grey image costs the initialization 12 frames, docs/pipeline.md.)
+  c.rgb = false;
   return c;
 }
 
