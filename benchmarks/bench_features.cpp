@@ -11,17 +11,23 @@
 // .../threads:0 use OpenCV's default thread count (flowslam's extractor spreads cell rows and levels over it,
 // cv::ORB parallelises inside some of its OpenCV calls).
 //
+// BM_Interleaved runs both extractors on each image one right after the other (the fair comparison on a shared
+// machine, whose load changes between benchmarks); BM_Stages times flowslam's stages one by one (CPU time).
+//
 // Data: the real TartanAir hospital frames ($FLOWSLAM_DATA or ../shared/data,
 // tartanair_hospital_P000_189/image_left/*.png; the benchmarks report an error naming the folder when it is
 // absent) and synthetic textured images (tests/features/synthetic.hpp).
 #include <benchmark/benchmark.h>
+#include <time.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -87,6 +93,17 @@ const std::vector<cv::Mat>& synthetic_images() {
 }
 
 const std::vector<cv::Mat>& images(Source s) { return s == Source::tartanair ? real_images() : synthetic_images(); }
+
+/// This thread's CPU time in ms (wall time elsewhere).
+double thread_cpu_ms() {
+#if defined(__linux__)
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+#else
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+#endif
+}
 
 /// Runs one detector; keeps the extractor objects alive between calls (as a tracker would).
 class Runner {
@@ -216,7 +233,137 @@ void BM_Extract(benchmark::State& state, Detector d, Source s) {
   cv::setNumThreads(default_threads);
 }
 
+/// Both extractors on the same image, one right after the other, image after image: on a shared machine the
+/// two see the same load, unlike two benchmarks run one after the other. Counters: ms per image, wall and (for
+/// threads:1, where all work stays on this thread) this thread's CPU time, and flowslam / cv::ORB.
+void BM_Interleaved(benchmark::State& state, Source s) {
+  const auto& imgs = images(s);
+  if (imgs.empty()) {
+    state.SkipWithError(("real data folder '" + tartanair_dir().string() + "' is absent").c_str());
+    return;
+  }
+  const int default_threads = cv::getNumThreads();
+  if (state.range(0) > 0) cv::setNumThreads(static_cast<int>(state.range(0)));
+  Runner runner;
+  double wall[2] = {0, 0}, cpu[2] = {0, 0};
+  std::size_t i = 0, n = 0;
+  for (auto _ : state) {
+    for (int d = 0; d < 2; ++d) {
+      const auto w0 = std::chrono::steady_clock::now();
+      const double c0 = thread_cpu_ms();
+      runner.extract_only(d == 0 ? Detector::flowslam : Detector::cv_orb, imgs[i]);
+      cpu[d] += thread_cpu_ms() - c0;
+      wall[d] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
+    }
+    i = (i + 1) % imgs.size();
+    ++n;
+  }
+  const auto per = [n](double v) { return n > 0 ? v / static_cast<double>(n) : 0.0; };
+  state.counters["flowslam_ms"] = per(wall[0]);
+  state.counters["cv_orb_ms"] = per(wall[1]);
+  state.counters["ratio"] = wall[1] > 0 ? wall[0] / wall[1] : 0.0;
+  if (state.range(0) == 1) {
+    state.counters["flowslam_cpu_ms"] = per(cpu[0]);
+    state.counters["cv_orb_cpu_ms"] = per(cpu[1]);
+    state.counters["cpu_ratio"] = cpu[1] > 0 ? cpu[0] / cpu[1] : 0.0;
+  }
+  state.counters["cv_threads"] = cv::getNumThreads();
+  cv::setNumThreads(default_threads);
+}
+
+/// Where the time goes: the extractor's stages one after the other, single-threaded, through the same public
+/// functions `OrbExtractor::extract` calls (pyramid, FAST in cells, quadtree, orientation, blur + rBRIEF), each
+/// timed over the image set; counters in ms of this thread's CPU time per image (CPU time: on a shared machine wall
+/// time also counts the waits for a core). extract itself runs the FAST rows and the levels through
+/// cv::parallel_for_ and reuses its buffers; the sum here is close to its single-thread time.
+void BM_Stages(benchmark::State& state, Source s) {
+  const auto& imgs = images(s);
+  if (imgs.empty()) {
+    state.SkipWithError(("real data folder '" + tartanair_dir().string() + "' is absent").c_str());
+    return;
+  }
+  const int default_threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const flowslam::OrbExtractor ref{flowslam::OrbExtractor::Config{kFeatures, kScale, kLevels, 20, 7}};
+  const auto& pattern = flowslam::detail::orb_pattern();
+  flowslam::ImagePyramid pyr;
+  flowslam::FastRowScratch fast_scratch;
+  flowslam::QuadtreeScratch quad_scratch;
+  std::vector<cv::KeyPoint> cand;
+  std::vector<std::size_t> kept;
+  std::vector<cv::Point> pts;
+  std::vector<float> angles;
+  cv::Mat blur_buf;
+  flowslam::Descriptor desc;
+  double t[5] = {0, 0, 0, 0, 0};
+  std::size_t n = 0, i = 0;
+  for (auto _ : state) {
+    const cv::Mat& img = imgs[i];
+    i = (i + 1) % imgs.size();
+    double t0 = thread_cpu_ms();
+    pyr.build(img, kLevels, kScale);
+    double t1 = thread_cpu_ms();
+    t[0] += t1 - t0;
+    for (int l = 0; l < pyr.n_levels(); ++l) {
+      const cv::Mat& lev = pyr.level(l);
+      const auto g = flowslam::FastCellGrid::make(lev.size());
+      cand.clear();
+      for (int r = 0; r < (g.valid ? g.n_rows : 0); ++r) flowslam::detect_fast_cells_row(lev, g, r, 20, 7, fast_scratch, cand);
+      const double t2 = thread_cpu_ms();
+      flowslam::distribute_quadtree(cand, g.width, g.height, ref.features_per_level()[static_cast<std::size_t>(l)],
+                                    quad_scratch, kept);
+      const double t3 = thread_cpu_ms();
+      pts.clear();
+      angles.clear();
+      cv::Rect box;
+      for (const std::size_t k : kept) {
+        const cv::Point p(cvRound(cand[k].pt.x) + g.min_border, cvRound(cand[k].pt.y) + g.min_border);
+        pts.push_back(p);
+        angles.push_back(flowslam::detail::intensity_centroid_angle(lev, p.x, p.y));
+        box |= cv::Rect(p.x - 20, p.y - 20, 41, 41);
+      }
+      const double t4 = thread_cpu_ms();
+      if (!pts.empty()) {
+        box &= cv::Rect(0, 0, lev.cols, lev.rows);
+        blur_buf.create(lev.size(), CV_8UC1);
+        cv::Mat blurred = blur_buf(cv::Rect(0, 0, box.width, box.height));
+        flowslam::detail::orb_blur(lev, box, blurred);
+        for (std::size_t k = 0; k < pts.size(); ++k) {
+          flowslam::detail::rbrief_describe(blurred.ptr<std::uint8_t>(pts[k].y - box.y) + (pts[k].x - box.x),
+                                            static_cast<std::ptrdiff_t>(blurred.step1()), angles[k], pattern, desc.bytes.data());
+          benchmark::DoNotOptimize(desc.bytes.data());
+        }
+      }
+      const double t5 = thread_cpu_ms();
+      t[1] += t2 - t1;
+      t[2] += t3 - t2;
+      t[3] += t4 - t3;
+      t[4] += t5 - t4;
+      t1 = t5;
+    }
+    ++n;
+  }
+  const char* names[5] = {"pyramid_ms", "fast_cells_ms", "quadtree_ms", "orientation_ms", "blur_rbrief_ms"};
+  for (int k = 0; k < 5; ++k) state.counters[names[k]] = n > 0 ? t[k] / static_cast<double>(n) : 0.0;
+  cv::setNumThreads(default_threads);
+}
+
 void register_all() {
+  for (const auto& [s, sname] : {std::pair<Source, const char*>{Source::tartanair, "tartanair"}, {Source::synthetic, "synthetic"}}) {
+    benchmark::RegisterBenchmark((std::string("BM_Interleaved/flowslam_vs_cv_ORB/") + sname).c_str(),
+                                 [s = s](benchmark::State& st) { BM_Interleaved(st, s); })
+        ->ArgName("threads")
+        ->Arg(1)
+        ->Arg(0)
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime()
+        ->MinTime(2.0);
+    benchmark::RegisterBenchmark((std::string("BM_Stages/flowslam_orb/") + sname).c_str(),
+                                 [s = s](benchmark::State& st) { BM_Stages(st, s); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime()
+        ->MinTime(1.0);
+  }
   const std::pair<Detector, const char*> dets[] = {{Detector::flowslam, "flowslam_orb"}, {Detector::cv_orb, "cv_ORB"}};
   const std::pair<Source, const char*> srcs[] = {{Source::tartanair, "tartanair"}, {Source::synthetic, "synthetic"}};
   for (const auto& [s, sname] : srcs) {

@@ -439,3 +439,110 @@ TEST_CASE("extract on a real TartanAir frame", "[features][orb][real]") {
   CHECK(f.size() <= 1024);
   CHECK(identical(orb.extract(img), f));
 }
+
+TEST_CASE("the vectorised intensity-centroid moments equal the scalar sums", "[features][orb][orientation]") {
+  const cv::Mat img = flowslam::testing::textured_image(200, 150, 11);
+  cv::Mat noise(150, 200, CV_8UC1);
+  cv::RNG rng(12);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);  // the full grey range: the int16 sums must not overflow
+  cv::Mat white(150, 200, CV_8UC1, cv::Scalar::all(255));
+  int checked = 0, wrong = 0;
+  for (const cv::Mat* m : std::vector<const cv::Mat*>{&img, &noise, &white}) {
+    const auto step = static_cast<std::ptrdiff_t>(m->step1());
+    for (int y = 15; y < m->rows - 15; y += 3) {
+      for (int x = 15; x + 16 < m->cols; x += 2) {
+        int a01 = 0, a10 = 0, b01 = 0, b10 = 0;
+        const std::uint8_t* c = m->ptr<std::uint8_t>(y) + x;
+        flowslam::detail::intensity_centroid_moments(c, step, a01, a10);
+        flowslam::detail::intensity_centroid_moments_scalar(c, step, b01, b10);
+        ++checked;
+        wrong += a01 == b01 && a10 == b10 ? 0 : 1;
+      }
+    }
+  }
+  CHECK(checked > 5000);
+  CHECK(wrong == 0);
+  // Near the right edge (no 16th column) the scalar sums are used: same angle as one column further in.
+  const float a = flowslam::detail::intensity_centroid_angle(img, img.cols - 16, 40);
+  int m01 = 0, m10 = 0;
+  flowslam::detail::intensity_centroid_moments_scalar(img.ptr<std::uint8_t>(40) + img.cols - 16,
+                                                      static_cast<std::ptrdiff_t>(img.step1()), m01, m10);
+  CHECK(a == cv::fastAtan2(static_cast<float>(m01), static_cast<float>(m10)));
+}
+
+TEST_CASE("the rBRIEF pattern recovered from cv::ORB describes as cv::ORB::compute does", "[features][orb][descriptor]") {
+  const auto& pattern = flowslam::detail::orb_pattern();
+  REQUIRE(pattern.valid);
+  CHECK(pattern.radius > 15.0f);  // the learned pattern reaches into the patch's corners (31-px square)
+  CHECK(pattern.radius < 19.0f);
+  // Random keypoints down to the 19-px margin, random and axis angles, on a view into a larger image (the blur
+  // reads the real pixels around it, as cv::ORB's does) and on a smooth real-like image.
+  cv::RNG rng(99);
+  cv::Mat big(520, 700, CV_8UC1);
+  rng.fill(big, cv::RNG::UNIFORM, 0, 256);
+  const std::vector<cv::Mat> imgs = {big(cv::Rect(30, 20, 640, 480)), flowslam::testing::textured_image(640, 480, 13)};
+  auto cv_orb = cv::ORB::create(500, 1.2f, 1, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
+  int compared = 0, different = 0;
+  for (const cv::Mat& img : imgs) {
+    std::vector<cv::KeyPoint> kps;
+    for (int n = 0; n < 2000; ++n) {
+      const float angle = n < 16 ? 22.5f * static_cast<float>(n) : rng.uniform(0.0f, 360.0f);
+      const int x = n % 7 == 0 ? 19 : (n % 7 == 1 ? img.cols - 20 : rng.uniform(19, img.cols - 19));
+      const int y = n % 5 == 0 ? 19 : (n % 5 == 1 ? img.rows - 20 : rng.uniform(19, img.rows - 19));
+      kps.emplace_back(cv::Point2f(static_cast<float>(x), static_cast<float>(y)), 31.0f, angle, 0.0f, 0);
+    }
+    std::vector<cv::KeyPoint> kept = kps;
+    cv::Mat ref, blurred;
+    cv_orb->compute(img, kept, ref);
+    REQUIRE(ref.rows == static_cast<int>(kps.size()));
+    flowslam::detail::orb_blur(img, cv::Rect(0, 0, img.cols, img.rows), blurred);
+    for (std::size_t i = 0; i < kps.size(); ++i) {
+      flowslam::Descriptor d;
+      const int x = cvRound(kps[i].pt.x), y = cvRound(kps[i].pt.y);
+      flowslam::detail::rbrief_describe(blurred.ptr<std::uint8_t>(y) + x, static_cast<std::ptrdiff_t>(blurred.step1()),
+                                        kps[i].angle, pattern, d.bytes.data());
+      ++compared;
+      different += d == flowslam::descriptor_from_row(ref, static_cast<int>(i)) ? 0 : 1;
+    }
+  }
+  CHECK(compared == 4000);
+  CHECK(different == 0);
+}
+
+TEST_CASE("the descriptor blur of a sub-box equals that of the whole level", "[features][orb][descriptor]") {
+  // extract blurs only the bounding box of a level's keypoints (widened by the pattern's reach): GaussianBlur's
+  // value at a pixel must not depend on the box it is computed in.
+  flowslam::ImagePyramid pyr;
+  pyr.build(flowslam::testing::textured_image(640, 480, 14), 3, 1.2);
+  cv::RNG rng(15);
+  long differing = 0, pixels = 0;
+  for (int l = 0; l < pyr.n_levels(); ++l) {
+    const cv::Mat& lev = pyr.level(l);
+    cv::Mat full, part;
+    flowslam::detail::orb_blur(lev, cv::Rect(0, 0, lev.cols, lev.rows), full);
+    for (int k = 0; k < 30; ++k) {
+      const int x = rng.uniform(0, lev.cols - 1), y = rng.uniform(0, lev.rows - 1);
+      const cv::Rect box(x, y, rng.uniform(1, lev.cols - x + 1), rng.uniform(1, lev.rows - y + 1));
+      flowslam::detail::orb_blur(lev, box, part);
+      differing += cv::countNonZero(part != full(box));
+      pixels += box.area();
+    }
+  }
+  CHECK(pixels > 500000);
+  CHECK(differing == 0);
+}
+
+TEST_CASE("extract describes through cv::ORB::compute bit-identically when the pattern is unavailable", "[features][orb][descriptor]") {
+  // The fallback path (an OpenCV whose pattern could not be recovered) and the own rBRIEF give the same output.
+  const flowslam::detail::OrbPattern unavailable;  // valid == false
+  REQUIRE_FALSE(unavailable.valid);
+  OrbExtractor fast, fallback(OrbExtractor::Config{}, unavailable);
+  for (const cv::Mat& img : {flowslam::testing::textured_image(640, 480, 16), flowslam::testing::textured_image(752, 480, 17, 0.3)}) {
+    const Features a = fast.extract(img), b = fallback.extract(img);
+    CHECK(a.size() > 900);
+    CHECK(identical(a, b));
+  }
+  const OrbExtractor copy = fallback;  // copies keep the pattern
+  CHECK(identical(OrbExtractor(copy).extract(flowslam::testing::textured_image(640, 480, 16)),
+                  fast.extract(flowslam::testing::textured_image(640, 480, 16))));
+}

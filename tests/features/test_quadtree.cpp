@@ -1,9 +1,14 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests: ORB-SLAM3's quadtree keypoint distribution.
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
 #include <numeric>
 #include <random>
 #include <set>
+#include <span>
+#include <utility>
 #include <vector>
 
 #include <catch2/catch.hpp>
@@ -12,6 +17,134 @@
 #include "flowslam/features/quadtree.hpp"
 
 using flowslam::distribute_quadtree;
+
+/// The previous implementation (one std::vector of keys per node), kept as the reference of the flat-pool
+/// `distribute_quadtree`: same nodes, same split order, same tie rules.
+namespace reference {
+
+struct QuadNode {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  std::vector<std::uint32_t> keys;
+  bool no_more = false;  ///< holds exactly one candidate: never split again (ORB-SLAM3 `bNoMore`)
+  bool alive = true;     ///< false once split into its children
+};
+
+/// Splits `n` into its four quadrants (ORB-SLAM3 `ExtractorNode::DivideNode`): the split point is
+/// x0 + ceil(w/2), y0 + ceil(h/2); a candidate goes left when x < split x and up when y < split y. Children in
+/// the order upper left, upper right, lower left, lower right; each keeps the input order of its candidates.
+std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv::KeyPoint> cand) {
+  const int half_x = static_cast<int>(std::ceil(static_cast<float>(n.x1 - n.x0) / 2.0f));
+  const int half_y = static_cast<int>(std::ceil(static_cast<float>(n.y1 - n.y0) / 2.0f));
+  const int mx = n.x0 + half_x, my = n.y0 + half_y;
+  std::array<QuadNode, 4> c;
+  c[0].x0 = n.x0, c[0].y0 = n.y0, c[0].x1 = mx, c[0].y1 = my;  // upper left
+  c[1].x0 = mx, c[1].y0 = n.y0, c[1].x1 = n.x1, c[1].y1 = my;  // upper right
+  c[2].x0 = n.x0, c[2].y0 = my, c[2].x1 = mx, c[2].y1 = n.y1;  // lower left
+  c[3].x0 = mx, c[3].y0 = my, c[3].x1 = n.x1, c[3].y1 = n.y1;  // lower right
+  for (auto& ch : c) ch.keys.reserve(n.keys.size());
+  for (const std::uint32_t k : n.keys) {
+    const cv::Point2f& p = cand[k].pt;
+    const bool left = p.x < static_cast<float>(mx);
+    const bool up = p.y < static_cast<float>(my);
+    c[static_cast<std::size_t>((left ? 0 : 1) + (up ? 0 : 2))].keys.push_back(k);
+  }
+  for (auto& ch : c) ch.no_more = ch.keys.size() == 1;
+  return c;
+}
+
+
+std::vector<std::size_t> reference_quadtree(std::span<const cv::KeyPoint> candidates,
+                                                                  int width, int height, int n_target) {
+  std::vector<std::size_t> kept;
+  if (candidates.empty() || n_target <= 0 || width <= 0 || height <= 0) return kept;
+  const std::size_t target = static_cast<std::size_t>(n_target);
+
+    std::vector<QuadNode> nodes;  // every node ever made; `alive` marks the current leaves
+  nodes.reserve(4 * target + 16);
+
+  // Root nodes: round(width/height) side by side, each hX wide (float), corners truncated to integers.
+  const int n_roots = std::max(1, static_cast<int>(std::lround(static_cast<double>(width) / height)));
+  const float h_x = static_cast<float>(width) / static_cast<float>(n_roots);
+  for (int i = 0; i < n_roots; ++i) {
+    QuadNode n;
+    n.x0 = static_cast<int>(h_x * static_cast<float>(i));
+    n.x1 = static_cast<int>(h_x * static_cast<float>(i + 1));
+    n.y0 = 0;
+    n.y1 = height;
+    nodes.push_back(std::move(n));
+  }
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const int r = std::clamp(static_cast<int>(candidates[k].pt.x / h_x), 0, n_roots - 1);
+    nodes[static_cast<std::size_t>(r)].keys.push_back(static_cast<std::uint32_t>(k));
+  }
+  std::size_t n_alive = 0;
+  for (auto& n : nodes) {
+    n.no_more = n.keys.size() == 1;
+    n.alive = !n.keys.empty();
+    n_alive += n.alive ? 1 : 0;
+  }
+
+  // Splits node `i`, appends its non-empty children; `splittable` (optional) gets the indices of the children
+  // with more than one candidate.
+  auto split = [&](std::size_t i, std::vector<std::size_t>* splittable) {
+    auto children = split_node(nodes[i], candidates);
+    nodes[i].alive = false;
+    nodes[i].keys = {};
+    --n_alive;
+    for (auto& ch : children) {
+      if (ch.keys.empty()) continue;
+      const bool more = ch.keys.size() > 1;
+      nodes.push_back(std::move(ch));
+      ++n_alive;
+      if (more && splittable != nullptr) splittable->push_back(nodes.size() - 1);
+    }
+  };
+
+  std::vector<std::size_t> splittable, next_splittable, order;
+  bool finish = false;
+  while (!finish) {
+    // One full pass: split every leaf that holds more than one candidate.
+    const std::size_t prev_alive = n_alive;
+    splittable.clear();
+    const std::size_t n_nodes = nodes.size();
+    for (std::size_t i = 0; i < n_nodes; ++i) {
+      if (nodes[i].alive && !nodes[i].no_more) split(i, &splittable);
+    }
+    if (n_alive >= target || n_alive == prev_alive) {
+      finish = true;
+    } else if (n_alive + 3 * splittable.size() > target) {
+      // The next full pass could overshoot: split the most populated leaves first, one at a time.
+      while (!finish) {
+        const std::size_t prev = n_alive;
+        order = splittable;
+        // Most candidates first; ties: the node created first (ORB-SLAM3 compares addresses here).
+        std::stable_sort(order.begin(), order.end(),
+                         [&](std::size_t a, std::size_t b) { return nodes[a].keys.size() > nodes[b].keys.size(); });
+        next_splittable.clear();
+        for (const std::size_t i : order) {
+          split(i, &next_splittable);
+          if (n_alive >= target) break;
+        }
+        splittable.swap(next_splittable);
+        if (n_alive >= target || n_alive == prev) finish = true;
+      }
+    }
+  }
+
+  // Each leaf keeps its strongest candidate (first maximum in input order, as ORB-SLAM3's strict '>').
+  kept.reserve(n_alive);
+  for (const auto& n : nodes) {
+    if (!n.alive) continue;
+    std::uint32_t best = n.keys.front();
+    for (const std::uint32_t k : n.keys) {
+      if (candidates[k].response > candidates[best].response) best = k;
+    }
+    kept.push_back(best);
+  }
+  return kept;
+}
+
+}  // namespace reference
 
 namespace {
 
@@ -120,4 +253,27 @@ TEST_CASE("quadtree spreads corners where strongest-N clusters", "[features][qua
   INFO("occupied 10x8 cells: quadtree " << occ_quad << ", strongest-N " << occ_best);
   CHECK(occ_best <= 16);      // the left fifth: 2 columns × 8 rows
   CHECK(occ_quad >= 70);      // nearly all 80 cells
+}
+
+TEST_CASE("quadtree equals the reference implementation, with reused buffers", "[features][quadtree]") {
+  flowslam::QuadtreeScratch scratch;  // reused across every call below
+  std::vector<std::size_t> kept;
+  int cases = 0, different = 0;
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{608, 448}, {140, 100}, {100, 300}, {1209, 344}, {30, 30}}) {
+    for (const int n : {1, 2, 7, 150, 3000, 20000}) {
+      // Clustered and uniform candidates; ties in the responses (rng % 8) exercise the first-maximum rule.
+      std::mt19937 rng(static_cast<unsigned>(w * 31 + n));
+      std::vector<cv::KeyPoint> cand = random_candidates(std::min(n, w * h / 2), w, h, static_cast<unsigned>(n + h));
+      for (std::size_t i = 0; i < cand.size(); i += 3) cand[i].response = static_cast<float>(rng() % 8);
+      for (std::size_t i = 1; i < cand.size(); i += 5) cand[i].pt = cand[i - 1].pt + cv::Point2f(1.0f, 0.0f);
+      for (const int target : {1, 5, 60, 217, 1000, 5000}) {
+        flowslam::distribute_quadtree(cand, w, h, target, scratch, kept);
+        ++cases;
+        different += kept == reference::reference_quadtree(cand, w, h, target) ? 0 : 1;
+        different += kept == distribute_quadtree(cand, w, h, target) ? 0 : 1;
+      }
+    }
+  }
+  CHECK(cases == 180);
+  CHECK(different == 0);
 }

@@ -24,46 +24,32 @@ FLOWSLAM_BEGIN_NAMESPACE
 namespace detail {
 
 /// A quadtree node: an integer rectangle [x0, x1) × [y0, y1) (ORB-SLAM3's `ExtractorNode` corners UL/BR are
-/// integer points) and the indices of the candidates inside it, in input order.
+/// integer points) and the indices of the candidates inside it, in input order: `count` entries of the scratch's
+/// key pool from `first`.
 struct QuadNode {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
-  std::vector<std::uint32_t> keys;
+  std::uint32_t first = 0, count = 0;
   bool no_more = false;  ///< holds exactly one candidate: never split again (ORB-SLAM3 `bNoMore`)
   bool alive = true;     ///< false once split into its children
 };
 
-/// Splits `n` into its four quadrants (ORB-SLAM3 `ExtractorNode::DivideNode`): the split point is
-/// x0 + ceil(w/2), y0 + ceil(h/2); a candidate goes left when x < split x and up when y < split y. Children in
-/// the order upper left, upper right, lower left, lower right; each keeps the input order of its candidates.
-inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv::KeyPoint> cand) {
-  const int half_x = static_cast<int>(std::ceil(static_cast<float>(n.x1 - n.x0) / 2.0f));
-  const int half_y = static_cast<int>(std::ceil(static_cast<float>(n.y1 - n.y0) / 2.0f));
-  const int mx = n.x0 + half_x, my = n.y0 + half_y;
-  std::array<QuadNode, 4> c;
-  c[0].x0 = n.x0, c[0].y0 = n.y0, c[0].x1 = mx, c[0].y1 = my;  // upper left
-  c[1].x0 = mx, c[1].y0 = n.y0, c[1].x1 = n.x1, c[1].y1 = my;  // upper right
-  c[2].x0 = n.x0, c[2].y0 = my, c[2].x1 = mx, c[2].y1 = n.y1;  // lower left
-  c[3].x0 = mx, c[3].y0 = my, c[3].x1 = n.x1, c[3].y1 = n.y1;  // lower right
-  for (auto& ch : c) ch.keys.reserve(n.keys.size());
-  for (const std::uint32_t k : n.keys) {
-    const cv::Point2f& p = cand[k].pt;
-    const bool left = p.x < static_cast<float>(mx);
-    const bool up = p.y < static_cast<float>(my);
-    c[static_cast<std::size_t>((left ? 0 : 1) + (up ? 0 : 2))].keys.push_back(k);
-  }
-  for (auto& ch : c) ch.no_more = ch.keys.size() == 1;
-  return c;
-}
-
 }  // namespace detail
+
+/// Buffers of `distribute_quadtree`, reusable between calls (one per concurrent call).
+struct QuadtreeScratch {
+  std::vector<detail::QuadNode> nodes;  ///< every node ever made; `alive` marks the current leaves
+  std::vector<std::uint32_t> keys;      ///< candidate indices; each node's are a contiguous run
+  std::vector<std::uint8_t> quadrant;   ///< per key of the node being split: its child (0–3)
+  std::vector<std::size_t> splittable, next_splittable, order;
+};
 
 /// ORB-SLAM3's quadtree distribution of FAST candidates over a `width`×`height` area.
 ///
 /// @param candidates corners in area coordinates (origin at the area's top-left corner), with their response.
 /// @param width, height the area (ORB-SLAM3: the level's detection area, [16, cols−16] × [16, rows−16]).
 /// @param n_target the level's feature budget.
-/// @return indices into `candidates` of the kept corners, one per final node (the node's highest response;
-///         the first one in input order on ties), in a deterministic order that carries no meaning.
+/// @param[out] kept indices into `candidates` of the kept corners, one per final node (the node's highest
+///         response; the first one in input order on ties), in a deterministic order that carries no meaning.
 ///
 /// Rules (ORB-SLAM3 `DistributeOctTree`, spec §2.2): start with round(width/height) root nodes side by side
 /// along x; split every node holding more than one candidate into 4 and drop empty children; stop when the
@@ -73,19 +59,26 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
 /// last split), except when the very first split already does (a budget below about 4 × the root count), and it
 /// comes in below the budget when there are too few candidates.
 ///
+/// A split (ORB-SLAM3 `ExtractorNode::DivideNode`) cuts at x0 + ceil(w/2), y0 + ceil(h/2); a candidate goes left
+/// when x < split x and up when y < split y; the children come in the order upper left, upper right, lower left,
+/// lower right, each keeping the input order of its candidates.
+///
 /// Deviations, both for determinism and robustness: ORB-SLAM3 breaks ties between equally populated nodes by
 /// comparing node *addresses* (`std::sort` of (size, pointer) pairs), which depends on the allocator; here ties
 /// go to the node created first. ORB-SLAM3 divides by zero when width/height < 0.5; here there is at least one
 /// root.
-[[nodiscard]] inline std::vector<std::size_t> distribute_quadtree(std::span<const cv::KeyPoint> candidates,
-                                                                  int width, int height, int n_target) {
-  std::vector<std::size_t> kept;
-  if (candidates.empty() || n_target <= 0 || width <= 0 || height <= 0) return kept;
+inline void distribute_quadtree(std::span<const cv::KeyPoint> candidates, int width, int height, int n_target,
+                                QuadtreeScratch& s, std::vector<std::size_t>& kept) {
+  kept.clear();
+  if (candidates.empty() || n_target <= 0 || width <= 0 || height <= 0) return;
   const std::size_t target = static_cast<std::size_t>(n_target);
-
   using detail::QuadNode;
-  std::vector<QuadNode> nodes;  // every node ever made; `alive` marks the current leaves
+  auto& nodes = s.nodes;
+  auto& keys = s.keys;
+  nodes.clear();
+  keys.clear();
   nodes.reserve(4 * target + 16);
+  keys.reserve(candidates.size() * 8);
 
   // Root nodes: round(width/height) side by side, each hX wide (float), corners truncated to integers.
   const int n_roots = std::max(1, static_cast<int>(std::lround(static_cast<double>(width) / height)));
@@ -96,36 +89,81 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
     n.x1 = static_cast<int>(h_x * static_cast<float>(i + 1));
     n.y0 = 0;
     n.y1 = height;
-    nodes.push_back(std::move(n));
+    nodes.push_back(n);
   }
-  for (std::size_t k = 0; k < candidates.size(); ++k) {
-    const int r = std::clamp(static_cast<int>(candidates[k].pt.x / h_x), 0, n_roots - 1);
-    nodes[static_cast<std::size_t>(r)].keys.push_back(static_cast<std::uint32_t>(k));
+  {
+    // Candidates to roots, each root's in input order.
+    std::vector<std::uint32_t>& root_of = s.keys;  // temporarily: root index per candidate
+    root_of.resize(candidates.size());
+    std::vector<std::uint32_t> counts(static_cast<std::size_t>(n_roots), 0);
+    for (std::size_t k = 0; k < candidates.size(); ++k) {
+      const auto r = static_cast<std::uint32_t>(std::clamp(static_cast<int>(candidates[k].pt.x / h_x), 0, n_roots - 1));
+      root_of[k] = r;
+      ++counts[r];
+    }
+    std::vector<std::uint32_t> next(static_cast<std::size_t>(n_roots), 0);
+    std::uint32_t first = static_cast<std::uint32_t>(candidates.size());  // the keys follow the root indices
+    for (int r = 0; r < n_roots; ++r) {
+      nodes[static_cast<std::size_t>(r)].first = first;
+      nodes[static_cast<std::size_t>(r)].count = counts[static_cast<std::size_t>(r)];
+      next[static_cast<std::size_t>(r)] = first;
+      first += counts[static_cast<std::size_t>(r)];
+    }
+    keys.resize(first);
+    for (std::size_t k = 0; k < candidates.size(); ++k) keys[next[root_of[k]]++] = static_cast<std::uint32_t>(k);
   }
   std::size_t n_alive = 0;
   for (auto& n : nodes) {
-    n.no_more = n.keys.size() == 1;
-    n.alive = !n.keys.empty();
+    n.no_more = n.count == 1;
+    n.alive = n.count > 0;
     n_alive += n.alive ? 1 : 0;
   }
 
-  // Splits node `i`, appends its non-empty children; `splittable` (optional) gets the indices of the children
-  // with more than one candidate.
+  // Splits node `i`: its non-empty children are appended (their keys after the pool's end), `splittable`
+  // (optional) gets the indices of those with more than one candidate.
   auto split = [&](std::size_t i, std::vector<std::size_t>* splittable) {
-    auto children = detail::split_node(nodes[i], candidates);
+    const QuadNode n = nodes[i];
+    const int half_x = static_cast<int>(std::ceil(static_cast<float>(n.x1 - n.x0) / 2.0f));
+    const int half_y = static_cast<int>(std::ceil(static_cast<float>(n.y1 - n.y0) / 2.0f));
+    const int mx = n.x0 + half_x, my = n.y0 + half_y;
+    const auto fx = static_cast<float>(mx), fy = static_cast<float>(my);
+    std::uint32_t count[4] = {0, 0, 0, 0};
+    s.quadrant.resize(n.count);
+    for (std::uint32_t k = 0; k < n.count; ++k) {
+      const cv::Point2f& p = candidates[keys[n.first + k]].pt;
+      const auto q = static_cast<std::uint8_t>((p.x < fx ? 0 : 1) + (p.y < fy ? 0 : 2));
+      s.quadrant[k] = q;
+      ++count[q];
+    }
+    std::uint32_t start[4];
+    auto base = static_cast<std::uint32_t>(keys.size());
+    for (int q = 0; q < 4; ++q) {
+      start[q] = base;
+      base += count[q];
+    }
+    keys.resize(base);
+    std::uint32_t put[4] = {start[0], start[1], start[2], start[3]};
+    for (std::uint32_t k = 0; k < n.count; ++k) keys[put[s.quadrant[k]]++] = keys[n.first + k];
     nodes[i].alive = false;
-    nodes[i].keys = {};
     --n_alive;
-    for (auto& ch : children) {
-      if (ch.keys.empty()) continue;
-      const bool more = ch.keys.size() > 1;
-      nodes.push_back(std::move(ch));
+    const int cx0[4] = {n.x0, mx, n.x0, mx}, cy0[4] = {n.y0, n.y0, my, my};
+    const int cx1[4] = {mx, n.x1, mx, n.x1}, cy1[4] = {my, my, n.y1, n.y1};
+    for (int q = 0; q < 4; ++q) {
+      if (count[q] == 0) continue;
+      QuadNode c;
+      c.x0 = cx0[q], c.y0 = cy0[q], c.x1 = cx1[q], c.y1 = cy1[q];
+      c.first = start[q];
+      c.count = count[q];
+      c.no_more = count[q] == 1;
+      nodes.push_back(c);
       ++n_alive;
-      if (more && splittable != nullptr) splittable->push_back(nodes.size() - 1);
+      if (count[q] > 1 && splittable != nullptr) splittable->push_back(nodes.size() - 1);
     }
   };
 
-  std::vector<std::size_t> splittable, next_splittable, order;
+  auto& splittable = s.splittable;
+  auto& next_splittable = s.next_splittable;
+  auto& order = s.order;
   bool finish = false;
   while (!finish) {
     // One full pass: split every leaf that holds more than one candidate.
@@ -144,7 +182,7 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
         order = splittable;
         // Most candidates first; ties: the node created first (ORB-SLAM3 compares addresses here).
         std::stable_sort(order.begin(), order.end(),
-                         [&](std::size_t a, std::size_t b) { return nodes[a].keys.size() > nodes[b].keys.size(); });
+                         [&](std::size_t a, std::size_t b) { return nodes[a].count > nodes[b].count; });
         next_splittable.clear();
         for (const std::size_t i : order) {
           split(i, &next_splittable);
@@ -160,12 +198,21 @@ inline std::array<QuadNode, 4> split_node(const QuadNode& n, std::span<const cv:
   kept.reserve(n_alive);
   for (const auto& n : nodes) {
     if (!n.alive) continue;
-    std::uint32_t best = n.keys.front();
-    for (const std::uint32_t k : n.keys) {
-      if (candidates[k].response > candidates[best].response) best = k;
+    std::uint32_t best = keys[n.first];
+    for (std::uint32_t k = 1; k < n.count; ++k) {
+      const std::uint32_t c = keys[n.first + k];
+      if (candidates[c].response > candidates[best].response) best = c;
     }
     kept.push_back(best);
   }
+}
+
+/// `distribute_quadtree` with its own buffers, returning the kept indices.
+[[nodiscard]] inline std::vector<std::size_t> distribute_quadtree(std::span<const cv::KeyPoint> candidates, int width,
+                                                                  int height, int n_target) {
+  QuadtreeScratch s;
+  std::vector<std::size_t> kept;
+  distribute_quadtree(candidates, width, height, n_target, s, kept);
   return kept;
 }
 
