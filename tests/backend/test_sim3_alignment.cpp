@@ -20,8 +20,10 @@
 #include "flowslam/geometry/sim3.hpp"
 #include "flowslam/geometry/sim3_solver.hpp"
 #include "flowslam/testing/numeric_jacobian.hpp"
+#include "sim3_scene.hpp"
 
 using namespace flowslam;
+using namespace flowslam::backend_test;
 
 namespace {
 
@@ -29,18 +31,8 @@ using Vec8d = Eigen::Matrix<double, 8, 1>;
 using Vec7d = Vec7<double>;
 using RowMajor28 = Eigen::Matrix<double, 2, 8, Eigen::RowMajor>;
 
-PinholeRadtan euroc_camera() {
-  return PinholeRadtan(752, 480, 458.654, 457.296, 367.215, 248.375,
-                       {.k1 = -0.28340811, .k2 = 0.07395907, .p1 = 0.00019359, .p2 = 1.76187114e-05});
-}
-KannalaBrandt tumvi_camera() {
-  return KannalaBrandt(512, 512, 190.978477, 190.973307, 254.931706, 256.897442,
-                       {.k1 = 0.0034823894022493434, .k2 = 0.0007150348452162257, .k3 = -0.0020532361418706202,
-                        .k4 = 0.00020293673591811182});
-}
-template <typename C> C example_camera();
-template <> PinholeRadtan example_camera<PinholeRadtan>() { return euroc_camera(); }
-template <> KannalaBrandt example_camera<KannalaBrandt>() { return tumvi_camera(); }
+/// Wrong matches here land ≥ 25 px from the truth in image 1 (clear outliers for OptimizeSim3's χ² 10).
+constexpr double kOutlierOffsetPx = 25.0;
 
 Sim3d random_sim3(std::mt19937& rng, double angle, double dist, double log_scale) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -53,14 +45,6 @@ Vec8d params_of(const Sim3d& S) {
   Vec8d x;
   S.to_params(x.data());
   return x;
-}
-
-template <typename C> bool in_image(const C& camera, const Vec3d& p_cam, Vec2d* pixel = nullptr) {
-  if (!(p_cam.z() > 0.1)) return false;
-  const auto u = camera.project_checked(p_cam);
-  if (!u || u->x() < 10 || u->y() < 10 || u->x() > camera.width() - 10 || u->y() > camera.height() - 10) return false;
-  if (pixel != nullptr) *pixel = *u;
-  return true;
 }
 
 /// The same whitened residual written for Jets with Sim3<T> and camera.project<T>.
@@ -80,70 +64,6 @@ template <typename C> struct AutoDiffSim3Projection {
     return true;
   }
 };
-
-struct Scene {
-  std::vector<Sim3Correspondence> matches;
-  std::vector<bool> is_inlier;
-};
-
-/// As in test_sim3_solver.cpp: p1 at 2–6 m in camera 1, p2 = S12⁻¹·p1, noise on the points and the keypoints,
-/// the first `outliers`·N matches wrong (p2 of another point), then shuffled.
-template <typename C1, typename C2>
-Scene make_scene(std::mt19937& rng, const C1& camera1, const C2& camera2, const Sim3d& S12, int n, double outliers,
-                 double pixel_noise = 0.3, double point_noise = 0.001) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  std::normal_distribution<double> g(0.0, 1.0);
-  const Sim3d S21 = S12.inverse();
-  const auto draw_pair = [&](Vec3d& p1, Vec3d& p2) {
-    for (;;) {
-      p1 = Vec3d(0.8 * u(rng), 0.6 * u(rng), 1.0) * (4.0 + 2.0 * u(rng));
-      p2 = S21 * p1;
-      if (in_image(camera1, p1) && in_image(camera2, p2)) return;
-    }
-  };
-  Scene scene;
-  const int n_out = static_cast<int>(std::lround(outliers * n));
-  for (int k = 0; k < n; ++k) {
-    const bool inlier = k >= n_out;
-    Vec3d p1, p2;
-    draw_pair(p1, p2);
-    Sim3Correspondence m;
-    m.sigma2_1 = std::pow(1.2, 2 * static_cast<int>(rng() % 4));
-    m.sigma2_2 = std::pow(1.2, 2 * static_cast<int>(rng() % 4));
-    if (!inlier) {
-      for (;;) {
-        Vec3d q1, q2;
-        draw_pair(q1, q2);
-        Vec2d a, b;
-        if (in_image(camera1, p1, &a) && in_image(camera1, q1, &b) && (a - b).norm() > 25.0) {
-          p2 = q2;
-          break;
-        }
-      }
-    }
-    Vec2d u1, u2;
-    REQUIRE(in_image(camera1, p1, &u1));
-    REQUIRE(in_image(camera2, p2, &u2));
-    m.pixel1 = u1 + pixel_noise * std::sqrt(m.sigma2_1) * Vec2d(g(rng), g(rng));
-    m.pixel2 = u2 + pixel_noise * std::sqrt(m.sigma2_2) * Vec2d(g(rng), g(rng));
-    m.p1_cam1 = p1 + point_noise * p1.z() * Vec3d(g(rng), g(rng), g(rng));
-    m.p2_cam2 = p2 + point_noise * p2.z() * Vec3d(g(rng), g(rng), g(rng));
-    scene.matches.push_back(m);
-    scene.is_inlier.push_back(inlier);
-  }
-  for (int i = n - 1; i > 0; --i) {
-    const int j = static_cast<int>(rng() % static_cast<unsigned>(i + 1));
-    std::swap(scene.matches[static_cast<std::size_t>(i)], scene.matches[static_cast<std::size_t>(j)]);
-    const bool t = scene.is_inlier[static_cast<std::size_t>(i)];
-    scene.is_inlier[static_cast<std::size_t>(i)] = scene.is_inlier[static_cast<std::size_t>(j)];
-    scene.is_inlier[static_cast<std::size_t>(j)] = t;
-  }
-  return scene;
-}
-
-double rotation_error_deg(const Sim3d& a, const Sim3d& b) {
-  return (a.so3().inverse() * b.so3()).log().norm() * 180.0 / M_PI;
-}
 
 }  // namespace
 
@@ -293,7 +213,7 @@ TEMPLATE_TEST_CASE("optimize_sim3: converges from a perturbed S12 and rejects th
   for (const double scale : {0.6, 2.5}) {
     std::mt19937 rng(40 + static_cast<unsigned>(scale * 10));
     const Sim3d S12_true(scale, SO3d::exp(Vec3d(0.08, -0.12, 0.05)), Vec3d(0.25, -0.1, 0.15));
-    const Scene scene = make_scene(rng, camera, camera, S12_true, 120, 0.25);
+    const Scene scene = make_scene(rng, camera, camera, S12_true, 120, 0.25, 0.3, 0.001, kOutlierOffsetPx);
 
     // A start as rough as a minimal RANSAC model: 1.5° off, 5 cm, 4 % in scale.
     Sim3d S12 = S12_true * Sim3d::exp((Vec7d() << 0.03, -0.04, 0.02 * scale, 0.015, -0.02, 0.01, 0.04).finished());
@@ -332,7 +252,7 @@ TEST_CASE("optimize_sim3: mixed cameras through AnyCamera, and fix_scale keeps t
   const AnyCamera camera2(fisheye);
   std::mt19937 rng(77);
   const Sim3d S12_true(1.0, SO3d::exp(Vec3d(-0.05, 0.1, 0.02)), Vec3d(-0.2, 0.05, 0.1));
-  const Scene scene = make_scene(rng, pinhole, fisheye, S12_true, 80, 0.2);
+  const Scene scene = make_scene(rng, pinhole, fisheye, S12_true, 80, 0.2, 0.3, 0.001, kOutlierOffsetPx);
 
   Sim3d S12 = S12_true * Sim3d::exp((Vec7d() << 0.02, 0.03, -0.02, -0.01, 0.015, 0.01, 0.0).finished());
   Sim3AlignmentConfig config;
@@ -357,7 +277,7 @@ TEST_CASE("optimize_sim3: fewer than 10 matches left after the first pass fails 
   std::mt19937 rng(9);
   const Sim3d S12_true(1.4, SO3d::exp(Vec3d(0.02, 0.05, -0.03)), Vec3d(0.1, 0.0, 0.2));
   // 14 matches, 6 wrong: 8 < 10 survive.
-  const Scene scene = make_scene(rng, camera, camera, S12_true, 14, 6.0 / 14.0);
+  const Scene scene = make_scene(rng, camera, camera, S12_true, 14, 6.0 / 14.0, 0.3, 0.001, kOutlierOffsetPx);
   Sim3d S12 = S12_true * Sim3d::exp((Vec7d() << 0.01, 0.01, 0.0, 0.005, 0.0, 0.0, 0.01).finished());
   const Sim3d start = S12;
   const Sim3AlignmentResult r = optimize_sim3(scene.matches, S12, camera, camera, Sim3AlignmentConfig{});
