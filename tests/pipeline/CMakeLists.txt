@@ -6,3 +6,10 @@ flowslam_add_test(test_pipeline
   LIBS flowslam::flowslam)
 target_compile_definitions(test_pipeline PRIVATE
   FLOWSLAM_VOCABULARY_PATH="${PROJECT_SOURCE_DIR}/models/vocabulary/flowslam_orb_k10_L5.bin")
+
+# Loop closing (issue 7): database query, Sim(3) searches, stop/resume, loops on easy_07 / indoor_forward_easy.
+flowslam_add_test(test_loop_closing
+  SOURCES test_loop_closing.cpp
+  LIBS flowslam::flowslam)
+target_compile_definitions(test_loop_closing PRIVATE
+  FLOWSLAM_VOCABULARY_PATH="${PROJECT_SOURCE_DIR}/models/vocabulary/flowslam_orb_k10_L5.bin")

@@ -36,13 +36,15 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --settings YAML        ORB-SLAM3 settings file (camera, Camera.newWidth/newHeight, ORBextractor.*)
   --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
                          (default: the committed models/vocabulary file)
-  --threaded             local mapping in its own thread (default: sequential, deterministic)
+  --threaded             local mapping and loop closing in their own threads (default: sequential, deterministic)
+  --no-loop-closing      no loop detection / correction (ORB-SLAM3 without its loop-closing thread)
   --realtime             feed frames at their time stamps (sleep until due), as ORB-SLAM3's examples do
   --max-frames N         stop after N frames
   --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
   --out FILE             all-frame trajectory (TUM, T_world_cam; tracked frames of the largest map)
   --keyframes-out FILE   keyframe trajectory (TUM)
-  --json FILE            JSON summary (frames, tracked_frames, init_frame, keyframes, map_points, maps, times, ATE)
+  --json FILE            JSON summary (frames, tracked_frames, init_frame, keyframes, map_points, maps,
+                         relocalizations, loops_closed, times, ATE)
   --frames-csv FILE      one row per frame: state, matches, inliers, keyframe flag, times
   --quiet                no progress bar
   -h, --help             this text
@@ -76,7 +78,7 @@ int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
   std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS;
-  bool threaded = false, quiet = false;
+  bool threaded = false, quiet = false, loop_closing = true;
   flowslam::RunOptions options;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -94,6 +96,7 @@ int main(int argc, char** argv) {
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
+    else if (a == "--no-loop-closing") loop_closing = false;
     else if (a == "--realtime") options.realtime = true;
     else if (a == "--quiet") quiet = true;
     else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));
@@ -126,6 +129,7 @@ int main(int argc, char** argv) {
     flowslam::SlamConfig config;
     config.fps = calib.fps;
     config.scheduling = threaded ? flowslam::Scheduling::threaded : flowslam::Scheduling::sequential;
+    config.loop_closing = loop_closing;
     const auto voc = load_vocabulary(vocabulary);
     const cv::Size input(calib.width, calib.height);
     flowslam::RunSummary s;

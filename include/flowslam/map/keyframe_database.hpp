@@ -83,6 +83,58 @@ class KeyFrameDatabase {
     return out;
   }
 
+  /// ORB-SLAM3 DetectNBestCandidates (loop part; spec §8.1): keyframes sharing a word with `bow` that are not
+  /// `excluded(id)` (the query keyframe and its covisibles); those with more than 0.8 × the most common words are
+  /// scored; each one's score is accumulated with its 10 best covisibles that were scored too, the group represented
+  /// by its best-scoring member; the `n` best distinct representatives by accumulated score (ties by id), no minimum
+  /// score. Deviation: ORB-SLAM3 adds the stale score of a covisible that shares words but was not scored in this
+  /// query; here only this query's scores count (as relocalization_candidates).
+  template <class KeyFrameAccess, class Excluded>
+  [[nodiscard]] std::vector<KeyFrameId> loop_candidates(const BowVector& bow, const Vocabulary& vocabulary,
+                                                        KeyFrameAccess&& keyframe, Excluded&& excluded,
+                                                        std::size_t n = 3) const {
+    std::unordered_map<KeyFrameId, int> common;
+    for (const auto& [word, weight] : bow) {
+      const auto it = index_.find(word);
+      if (it == index_.end()) continue;
+      for (const KeyFrameId k : it->second) {
+        if (!keyframe(k).bad && !excluded(k)) ++common[k];
+      }
+    }
+    if (common.empty()) return {};
+    int max_common = 0;
+    for (const auto& [k, c] : common) max_common = std::max(max_common, c);
+    const int min_common = static_cast<int>(0.8f * static_cast<float>(max_common));  // ORB-SLAM3: int(max · 0.8f)
+    std::unordered_map<KeyFrameId, double> score;
+    for (const auto& [k, c] : common) {
+      if (c > min_common) score[k] = vocabulary.score(bow, keyframe(k).data->bow);
+    }
+    std::vector<std::pair<double, KeyFrameId>> groups;
+    for (const auto& [k, s] : score) {
+      double acc = s, best = s;
+      KeyFrameId best_kf = k;
+      for (const KeyFrameId nb : keyframe(k).best_covisibles(10)) {
+        const auto it = score.find(nb);
+        if (it == score.end()) continue;
+        acc += it->second;
+        if (it->second > best) {
+          best = it->second;
+          best_kf = nb;
+        }
+      }
+      groups.emplace_back(acc, best_kf);
+    }
+    std::sort(groups.begin(), groups.end(),
+              [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    std::vector<KeyFrameId> out;
+    for (const auto& [acc, k] : groups) {
+      if (out.size() >= n) break;
+      if (keyframe(k).bad || std::find(out.begin(), out.end(), k) != out.end()) continue;
+      out.push_back(k);
+    }
+    return out;
+  }
+
  private:
   std::unordered_map<WordId, std::vector<KeyFrameId>> index_;
 };

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // flowslam/pipeline: ORB-SLAM3's local mapping (spec §7): new keyframes, point culling, triangulation, fusion,
-// local BA, keyframe culling — run inline (sequential) or in its own thread.
+// local BA, keyframe culling — run inline (sequential) or in its own thread; hands its keyframes to loop closing and
+// pauses for it (ORB-SLAM3 RequestStop / isStopped / Release).
 #pragma once
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <functional>
 #include <list>
 #include <mutex>
 #include <set>
@@ -37,6 +39,7 @@ class LocalMapper {
   void start() {
     if (thread_.joinable()) return;
     stop_ = false;
+    threaded_ = true;
     thread_ = std::thread([this] { loop(); });
   }
   /// Finishes the queued keyframes and joins the thread.
@@ -47,8 +50,72 @@ class LocalMapper {
     }
     queue_cv_.notify_all();
     if (thread_.joinable()) thread_.join();
+    {
+      std::lock_guard lock(queue_mutex_);  // wait_until_stopped reads it under the lock: no lost wake-up
+      threaded_ = false;
+    }
+    done_cv_.notify_all();
   }
-  [[nodiscard]] bool threaded() const { return thread_.joinable(); }
+  [[nodiscard]] bool threaded() const { return threaded_.load(); }
+
+  /// Where each processed keyframe goes next (ORB-SLAM3 mpLoopCloser->InsertKeyFrame, spec §7 step 7). With a sink
+  /// the keyframe database is the sink's to fill (ORB-SLAM3 adds keyframes to it in the loop-closing thread);
+  /// without one local mapping adds them. Set before start().
+  void set_keyframe_sink(std::function<void(KeyFrameId)> sink) { sink_ = std::move(sink); }
+  /// Keyframes that keyframe culling must leave alone (ORB-SLAM3 SetNotErase: loop candidates); called under
+  /// ctx.mutex. Set before start().
+  void set_culling_guard(std::function<bool(KeyFrameId)> keep) { keep_ = std::move(keep); }
+
+  /// ORB-SLAM3 RequestStop: the mapping thread parks before its next keyframe (a running local BA is aborted);
+  /// tracking makes no keyframe meanwhile. Sequential mode: nothing runs between calls, so it is only a flag.
+  void request_stop() {
+    {
+      std::lock_guard lock(queue_mutex_);
+      stop_requested_ = true;
+      abort_ba_ = true;
+    }
+    queue_cv_.notify_all();
+  }
+  /// ORB-SLAM3 isStopped, waited for: returns once the thread is parked (or not running). Call without ctx.mutex.
+  void wait_until_stopped() {
+    std::unique_lock lock(queue_mutex_);
+    done_cv_.wait(lock, [this] { return parked_ || !threaded_.load(); });
+  }
+  /// ORB-SLAM3 Release: the thread resumes with its queue.
+  void release() {
+    {
+      std::lock_guard lock(queue_mutex_);
+      stop_requested_ = false;
+    }
+    queue_cv_.notify_all();
+  }
+  [[nodiscard]] bool stop_requested() const {
+    std::lock_guard lock(queue_mutex_);
+    return stop_requested_;
+  }
+  /// ORB-SLAM3 EmptyQueue (loop correction, local mapping stopped): the queued keyframes get ProcessNewKeyFrame only
+  /// (observations, connections), so that the correction moves them too; they then go to the sink. The caller holds
+  /// ctx.mutex.
+  void empty_queue() {
+    while (true) {
+      KeyFrameId kid;
+      {
+        std::lock_guard lock(queue_mutex_);
+        if (queue_.empty()) break;
+        kid = queue_.front();
+        queue_.pop_front();
+      }
+      Map& map = ctx_.map();
+      if (kid >= static_cast<KeyFrameId>(map.keyframes().size()) || map.keyframe(kid).bad) continue;
+      process_new_keyframe(map, kid);
+      if (sink_) sink_(kid);
+    }
+    {
+      std::lock_guard lock(queue_mutex_);
+      if (queue_.empty() && !busy_) idle_ = true;
+    }
+    done_cv_.notify_all();
+  }
 
   /// Queues a keyframe (threaded) — the caller holds ctx.mutex in sequential mode and calls process_pending().
   void insert(KeyFrameId kid) {
@@ -89,8 +156,8 @@ class LocalMapper {
     idle_ = true;
   }
 
-  [[nodiscard]] double total_ms() const { return total_ms_; }
-  [[nodiscard]] int processed() const { return processed_; }
+  [[nodiscard]] double total_ms() const { return total_ms_.load(); }
+  [[nodiscard]] int processed() const { return processed_.load(); }
 
  private:
   bool new_keyframes() const {
@@ -103,7 +170,15 @@ class LocalMapper {
       KeyFrameId kid;
       {
         std::unique_lock lock(queue_mutex_);
-        queue_cv_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+        queue_cv_.wait(lock, [this] { return stop_ || !queue_.empty() || stop_requested_; });
+        if (stop_requested_) {
+          // Parked until released (ORB-SLAM3 Stop / isStopped): loop closing corrects the map meanwhile.
+          parked_ = true;
+          done_cv_.notify_all();
+          queue_cv_.wait(lock, [this] { return !stop_requested_; });
+          parked_ = false;
+          continue;
+        }
         if (queue_.empty()) {
           if (stop_) break;
           continue;
@@ -137,11 +212,14 @@ class LocalMapper {
     create_new_map_points(map, kid);
     if (!new_keyframes()) {
       search_in_neighbors(map, kid);
-      if (map.num_keyframes() > 2) local_bundle_adjustment(map, kid, map_lock);
+      if (map.num_keyframes() > 2 && !stop_requested()) local_bundle_adjustment(map, kid, map_lock);
       if (ctx_.config.keyframe_culling) cull_keyframes(map, kid);
     }
-    total_ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    // Atomics: the tracking thread reads them while the mapping thread runs (progress bars, summaries).
+    total_ms_.store(total_ms_.load() +
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     ++processed_;
+    if (sink_) sink_(kid);
   }
 
   // ProcessNewKeyFrame: observations of the tracked points, their normals/descriptors, the connections.
@@ -166,7 +244,7 @@ class LocalMapper {
       }
     }
     map.update_connections(kid);
-    map.database().add(map.keyframe(kid));  // ORB-SLAM3 adds it in the loop-closing thread; no loop closing yet
+    if (!sink_) map.database().add(map.keyframe(kid));  // with loop closing: added by the loop closer (spec §8.1)
   }
 
   // MapPointCulling (mono nThObs = 2): found/visible < 0.25, or ≤ 2 observations 2 keyframes after creation;
@@ -315,7 +393,7 @@ class LocalMapper {
     int checked = 0;
     for (const KeyFrameId k : covisibles) {
       if (++checked > max_checks) break;
-      if (k == map.first_keyframe() || map.keyframe(k).bad) continue;
+      if (k == map.first_keyframe() || map.keyframe(k).bad || (keep_ && keep_(k))) continue;
       const KeyFrame& kf = map.keyframe(k);
       int n_points = 0, redundant = 0;
       for (std::size_t i = 0; i < kf.size(); ++i) {
@@ -342,12 +420,17 @@ class LocalMapper {
   mutable std::mutex queue_mutex_;
   std::condition_variable queue_cv_, done_cv_;
   std::thread thread_;
+  std::atomic<bool> threaded_{false};
+  std::function<void(KeyFrameId)> sink_;
+  std::function<bool(KeyFrameId)> keep_;
   bool stop_ = false;
   bool busy_ = false;
+  bool stop_requested_ = false;  // ORB-SLAM3 mbStopRequested (guarded by queue_mutex_)
+  bool parked_ = false;          // ORB-SLAM3 mbStopped
   std::atomic<bool> idle_{true};
   std::atomic<bool> abort_ba_{false};
-  double total_ms_ = 0.0;
-  int processed_ = 0;
+  std::atomic<double> total_ms_{0.0};
+  std::atomic<int> processed_{0};
 };
 
 FLOWSLAM_END_NAMESPACE

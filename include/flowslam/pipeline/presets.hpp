@@ -9,6 +9,7 @@
 #include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/frontend/orb_matching.hpp"
 #include "flowslam/pipeline/config.hpp"
+#include "flowslam/pipeline/loop_closing_ceres.hpp"
 #include "flowslam/pipeline/slam.hpp"
 #include "flowslam/pipeline/weighting.hpp"
 #include "flowslam/version.hpp"

@@ -29,7 +29,7 @@ struct FrameRow {
   bool rejected = false;
   bool keyframe = false;
   int keypoints = 0, matches = 0, inliers = 0;
-  double load_ms = 0.0, extract_ms = 0.0, tracking_ms = 0.0, mapping_ms = 0.0;
+  double load_ms = 0.0, extract_ms = 0.0, tracking_ms = 0.0, mapping_ms = 0.0, loop_closing_ms = 0.0;
   std::string message;
 };
 
@@ -57,6 +57,8 @@ struct RunSummary {
   std::size_t map_points = 0;      ///< good points of the largest map
   int maps = 0;
   int relocalizations = 0;
+  int loops_closed = 0;
+  std::vector<LoopClosure> loop_closures;  ///< each corrected loop (keyframes, frame, correction)
   double mean_ms_per_frame = 0.0;  ///< image loading + tracking (local mapping excluded)
   double mean_tracking_ms = 0.0;
   double mean_mapping_ms_per_keyframe = 0.0;
@@ -146,6 +148,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
     row.tracking_ms = r.tracking_ms;
     row.extract_ms = r.extract_ms;
     row.mapping_ms = r.mapping_ms;
+    row.loop_closing_ms = r.loop_closing_ms;
     if (!r.message.empty()) row.message = row.message.empty() ? r.message : row.message + "; " + r.message;
     if (!r.rejected) {
       sum_frame_ms += row.load_ms + row.tracking_ms;
@@ -167,6 +170,8 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   s.init_frame = slam.init_frame();
   s.maps = slam.num_maps();
   s.relocalizations = slam.relocalizations();
+  s.loops_closed = slam.loops_closed();
+  s.loop_closures = slam.loop_closures();
   const int largest = slam.largest_map();
   s.trajectory = slam.trajectory(largest);
   s.keyframe_trajectory = slam.keyframe_trajectory(largest);
@@ -193,7 +198,16 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   o << "  \"frames\": " << s.frames << ",\n  \"tracked_frames\": " << s.tracked_frames << ",\n";
   o << "  \"init_frame\": " << (s.init_frame ? std::to_string(*s.init_frame) : "null") << ",\n";
   o << "  \"keyframes\": " << s.keyframes << ",\n  \"map_points\": " << s.map_points << ",\n  \"maps\": " << s.maps
-    << ",\n  \"relocalizations\": " << s.relocalizations << ",\n";
+    << ",\n  \"relocalizations\": " << s.relocalizations << ",\n  \"loops_closed\": " << s.loops_closed << ",\n";
+  o << "  \"loop_closures\": [";
+  for (std::size_t i = 0; i < s.loop_closures.size(); ++i) {
+    const LoopClosure& c = s.loop_closures[i];
+    o << (i > 0 ? ", " : "") << "{\"frame\": " << c.frame_id << ", \"current_kf\": " << c.current_kf
+      << ", \"matched_kf\": " << c.matched_kf << ", \"scale\": " << c.scale << ", \"shift\": " << c.shift
+      << ", \"matches\": " << c.matches << ", \"fused\": " << c.fused << ", \"global_ba\": "
+      << (c.global_ba ? "true" : "false") << "}";
+  }
+  o << "],\n";
   o << "  \"mean_ms_per_frame\": " << s.mean_ms_per_frame << ",\n  \"mean_tracking_ms\": " << s.mean_tracking_ms
     << ",\n  \"mean_mapping_ms_per_keyframe\": " << s.mean_mapping_ms_per_keyframe;
   if (s.ate) {
@@ -208,7 +222,8 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
 /// The `--frames-csv` table.
 [[nodiscard]] inline std::string frames_csv(const RunSummary& s) {
   std::ostringstream o;
-  o << "index,stamp_ns,state,rejected,keyframe,keypoints,matches,inliers,load_ms,extract_ms,tracking_ms,mapping_ms,message\n";
+  o << "index,stamp_ns,state,rejected,keyframe,keypoints,matches,inliers,load_ms,extract_ms,tracking_ms,mapping_ms,"
+       "loop_closing_ms,message\n";
   for (const FrameRow& r : s.rows) {
     std::string msg = r.message;
     for (char& c : msg) {
@@ -216,7 +231,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
     }
     o << r.index << ',' << r.stamp << ',' << to_string(r.state) << ',' << (r.rejected ? 1 : 0) << ','
       << (r.keyframe ? 1 : 0) << ',' << r.keypoints << ',' << r.matches << ',' << r.inliers << ',' << r.load_ms << ','
-      << r.extract_ms << ',' << r.tracking_ms << ',' << r.mapping_ms << ',' << msg << '\n';
+      << r.extract_ms << ',' << r.tracking_ms << ',' << r.mapping_ms << ',' << r.loop_closing_ms << ',' << msg << '\n';
   }
   return o.str();
 }

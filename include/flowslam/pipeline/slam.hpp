@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // flowslam/pipeline: `Slam<Frontend, Weighting, Backend>` — ORB-SLAM3's monocular tracking (spec §5, §6) with local
-// mapping (spec §7), the association, the residual weighting and the optimizer swappable by policy.
+// mapping (spec §7) and loop closing (spec §8), the association, the residual weighting and the optimizer swappable
+// by policy.
 #pragma once
 
 #include <algorithm>
@@ -28,6 +29,7 @@
 #include "flowslam/pipeline/frame.hpp"
 #include "flowslam/pipeline/initializer.hpp"
 #include "flowslam/pipeline/local_mapping.hpp"
+#include "flowslam/pipeline/loop_closing.hpp"
 #include "flowslam/pipeline/map_search.hpp"
 #include "flowslam/pipeline/optimization.hpp"
 #include "flowslam/version.hpp"
@@ -47,6 +49,7 @@ struct TrackResult {
   double tracking_ms = 0.0;         ///< track()'s wall time, local mapping excluded (ORB-SLAM3 / the paper's Table III)
   double extract_ms = 0.0;          ///< of which feature extraction (the frontend's extract + FrameData)
   double mapping_ms = 0.0;          ///< local mapping run inside this call (sequential mode)
+  double loop_closing_ms = 0.0;     ///< loop closing run inside this call (sequential mode; excluded from tracking_ms)
   std::string message;
 };
 
@@ -71,9 +74,17 @@ class Slam {
       : ctx_(std::move(camera), std::move(vocabulary), config, std::move(frontend), std::move(weighting),
              std::move(backend)),
         mapper_(ctx_),
+        loop_closer_(ctx_, mapper_),
         input_size_(input_size.value_or(cv::Size(ctx_.camera.width(), ctx_.camera.height()))) {
     if (!ctx_.vocabulary || ctx_.vocabulary->empty()) throw Error("Slam: an empty vocabulary was given");
-    if (config.scheduling == Scheduling::threaded) mapper_.start();
+    if (config.loop_closing) {
+      mapper_.set_keyframe_sink([this](KeyFrameId k) { loop_closer_.insert(k); });
+      mapper_.set_culling_guard([this](KeyFrameId k) { return loop_closer_.protects(k); });
+    }
+    if (config.scheduling == Scheduling::threaded) {
+      mapper_.start();
+      if (config.loop_closing) loop_closer_.start();
+    }
   }
   ~Slam() { shutdown(); }
   Slam(const Slam&) = delete;
@@ -111,10 +122,16 @@ class Slam {
     if (!mapper_.threaded()) {
       const auto tm = std::chrono::steady_clock::now();
       mapper_.process_pending();
-      result.mapping_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tm).count();
+      const auto tl = std::chrono::steady_clock::now();
+      result.mapping_ms = std::chrono::duration<double, std::milli>(tl - tm).count();
+      if (ctx_.config.loop_closing) {
+        loop_closer_.process_pending();
+        result.loop_closing_ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tl).count();
+      }
     }
-    result.tracking_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - result.mapping_ms;
+    result.tracking_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() -
+                         result.mapping_ms - result.loop_closing_ms;
     return result;
   }
 
@@ -123,6 +140,7 @@ class Slam {
     mapper_.wait_idle();
     std::lock_guard lock(ctx_.mutex);
     mapper_.clear();
+    loop_closer_.clear();
     ctx_.maps.clear();
     ctx_.maps.push_back(std::make_unique<Map>(0));
     records_.clear();
@@ -138,12 +156,28 @@ class Slam {
     current_ = Frame();
   }
 
-  /// Finishes local mapping's queue and stops its thread (the destructor calls it).
-  void shutdown() { mapper_.stop(); }
+  /// Finishes local mapping's and loop closing's queues (and a running global BA) and stops their threads (the
+  /// destructor calls it).
+  void shutdown() {
+    mapper_.stop();
+    loop_closer_.stop();
+  }
 
   [[nodiscard]] TrackingState state() const { return state_; }
   /// Successful relocalizations so far.
   [[nodiscard]] int relocalizations() const { return relocalizations_; }
+  /// Loops detected and corrected so far (every map of the atlas).
+  [[nodiscard]] int loops_closed() const { return loop_closer_.loops_closed(); }
+  /// The corrected loops, in order.
+  [[nodiscard]] std::vector<LoopClosure> loop_closures() const {
+    std::lock_guard lock(ctx_.mutex);
+    return loop_closer_.closures();
+  }
+  /// Time loop closing spent in detection and correction.
+  [[nodiscard]] double loop_closing_ms_total() const {
+    std::lock_guard lock(ctx_.mutex);
+    return loop_closer_.total_ms();
+  }
   /// 0-based index (since construction or the last reset()) of the frame at which the first initial map was created.
   [[nodiscard]] std::optional<std::int64_t> init_frame() const { return init_frame_; }
   [[nodiscard]] int num_maps() const {
@@ -312,6 +346,7 @@ class Slam {
       ctx_.mutex.lock();
     }
     mapper_.clear();
+    loop_closer_.clear();
     const bool keep = ctx_.map().num_keyframes() >= static_cast<std::size_t>(ctx_.config.new_map_min_keyframes);
     if (keep) {
       ctx_.maps.push_back(std::make_unique<Map>(static_cast<int>(ctx_.maps.size())));
@@ -686,6 +721,7 @@ class Slam {
 
   // ---- keyframes (spec §6.7) -----------------------------------------------------------------------------------
   bool need_new_keyframe(const Map& map, int inliers) {
+    if (mapper_.stop_requested()) return false;  // local mapping stopped by loop closing (ORB-SLAM3 isStopped)
     const auto n_kfs = static_cast<std::int64_t>(map.num_keyframes());
     const auto max_frames = static_cast<std::int64_t>(ctx_.config.fps);
     if (current_.id < last_relocalization_frame_ + max_frames && n_kfs > max_frames) return false;
@@ -736,6 +772,7 @@ class Slam {
 
   Context ctx_;
   LocalMapper<Frontend, Weighting, Backend> mapper_;
+  LoopCloser<Frontend, Weighting, Backend> loop_closer_;
   cv::Size input_size_;
   TrackingState state_ = TrackingState::no_images_yet;
   std::int64_t next_frame_id_ = 0;

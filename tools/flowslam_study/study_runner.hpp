@@ -1,0 +1,154 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// flowslam_study: a preset by name run on a dataset, suite sequences rendered into a cache (shared with flowslam_demo).
+#pragma once
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <system_error>
+
+#include "flowslam/io/camera_factory.hpp"
+#include "flowslam/io/dataset/open_dataset.hpp"
+#include "flowslam/pipeline/presets.hpp"
+#include "flowslam/pipeline/runner.hpp"
+#include "flowslam/sim/sim.hpp"
+#include "study_tables.hpp"
+
+namespace flowslam_study {
+
+enum class Preset { orbslam3, orbslam3_of, orbslam3_of_u };
+enum class FlowNet { flowgru, dis };
+
+/// "orbslam3", "orbslam3-of", "orbslam3-of-u" (flowslam_run's --preset names).
+[[nodiscard]] inline std::string_view preset_name(Preset p) {
+  switch (p) {
+    case Preset::orbslam3: return "orbslam3";
+    case Preset::orbslam3_of: return "orbslam3-of";
+    case Preset::orbslam3_of_u: return "orbslam3-of-u";
+  }
+  return "?";
+}
+[[nodiscard]] inline std::optional<Preset> parse_preset(std::string_view s) {
+  for (const Preset p : {Preset::orbslam3, Preset::orbslam3_of, Preset::orbslam3_of_u})
+    if (preset_name(p) == s) return p;
+  return std::nullopt;
+}
+[[nodiscard]] inline std::string_view flow_name(FlowNet f) { return f == FlowNet::dis ? "dis" : "flowgru"; }
+[[nodiscard]] inline std::optional<FlowNet> parse_flow(std::string_view s) {
+  if (s == "flowgru") return FlowNet::flowgru;
+  if (s == "dis") return FlowNet::dis;
+  return std::nullopt;
+}
+
+/// What every run of a study shares.
+struct RunSetup {
+  std::shared_ptr<const flowslam::Vocabulary> vocabulary;
+  std::filesystem::path flow_weights;  ///< FlowGRU weights (FlowNet::flowgru)
+  FlowNet flow = FlowNet::flowgru;
+  bool threaded = false;
+  bool loop_closing = true;
+  flowslam::RunOptions options;
+};
+
+/// Runs `preset` on `dataset` as flowslam_run does: ORB-SLAM3's defaults with the settings' extractor for `orbslam3`;
+/// for the flow presets FlowAssociation<Net> (the settings' feature budget and FAST thresholds at level 0 only) and
+/// the paper's 7-inlier tracking threshold (flow_variant_config). A fresh system (and network) per run.
+[[nodiscard]] inline flowslam::RunSummary run_preset(Preset preset, const flowslam::AnyDataset& dataset,
+                                                     const RunSetup& setup) {
+  const flowslam::CameraCalibration& calib = dataset.camera();
+  const flowslam::AnyCamera camera = flowslam::make_camera(calib);
+  flowslam::SlamConfig config;
+  config.fps = calib.fps;
+  config.scheduling = setup.threaded ? flowslam::Scheduling::threaded : flowslam::Scheduling::sequential;
+  config.loop_closing = setup.loop_closing;
+  const cv::Size input(calib.width, calib.height);
+  if (preset == Preset::orbslam3) {
+    flowslam::OrbMatchingConfig orb;
+    orb.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
+    flowslam::OrbSlam3 slam(camera, setup.vocabulary, config, flowslam::OrbMatching(orb), {}, {}, input);
+    return flowslam::run_sequence(slam, dataset, setup.options);
+  }
+  const flowslam::SlamConfig flow_config = flowslam::flow_variant_config(config);
+  flowslam::FlowAssociationConfig fa;
+  fa.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
+  fa.extractor.n_levels = 1;
+  const auto run_with = [&]<class Net>(std::shared_ptr<Net> net) {
+    if (preset == Preset::orbslam3_of) {
+      flowslam::OrbSlam3OFWith<Net> slam(camera, setup.vocabulary, flow_config, flowslam::FlowAssociation<Net>(net, fa),
+                                         {}, {}, input);
+      return flowslam::run_sequence(slam, dataset, setup.options);
+    }
+    flowslam::OrbSlam3OFUWith<Net> slam(camera, setup.vocabulary, flow_config, flowslam::FlowAssociation<Net>(net, fa),
+                                        {}, {}, input);
+    return flowslam::run_sequence(slam, dataset, setup.options);
+  };
+  if (setup.flow == FlowNet::dis) {
+    return run_with(std::make_shared<flowslam::DisFlow>(
+        flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
+  }
+  return run_with(std::make_shared<flowslam::FlowGRUNet>(setup.flow_weights));
+}
+
+/// The record's identity (sequence, preset, flow, mode, run) for a run of `preset` under `setup`.
+[[nodiscard]] inline RunRecord record_key(const std::string& sequence, Preset preset, const RunSetup& setup, int run) {
+  RunRecord r;
+  r.sequence = sequence;
+  r.preset = std::string(preset_name(preset));
+  r.flow = preset == Preset::orbslam3 ? std::string() : std::string(flow_name(setup.flow));
+  r.mode = !setup.threaded ? "sequential" : setup.options.realtime ? "threaded-realtime" : "threaded";
+  r.run = run;
+  return r;
+}
+
+/// Runs one preset once and scores it (make_record); `summary` receives the full RunSummary when not null.
+[[nodiscard]] inline RunRecord run_and_score(const std::string& sequence, Preset preset,
+                                             const flowslam::AnyDataset& dataset, const RunSetup& setup, int run,
+                                             flowslam::RunSummary* summary = nullptr) {
+  const auto t0 = std::chrono::steady_clock::now();
+  flowslam::RunSummary s = run_preset(preset, dataset, setup);
+  RunRecord r = make_record(s, flowslam::ground_truth(dataset), record_key(sequence, preset, setup, run));
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (summary != nullptr) *summary = std::move(s);
+  return r;
+}
+
+/// Renders the first `frames` frames of a suite sequence into `dir` (TartanAir layout, no depth), unless `dir`
+/// already holds a finished rendering with at least that many frames: sequence.yaml is written last, and the
+/// rendering goes to `dir`.partial first, renamed when done, so a killed study never leaves a half sequence.
+/// Returns true when it rendered.
+inline bool render_cached(flowslam::sim::SequenceSpec spec, int frames, const std::filesystem::path& dir,
+                          bool progress) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_regular_file(dir / "sequence.yaml", ec)) {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir / "image_left", ec)) n += e.path().extension() == ".png" ? 1 : 0;
+    if (n >= frames) return false;
+  }
+  spec.frames = frames;
+  const fs::path partial = dir.string() + ".partial";
+  fs::remove_all(partial, ec);
+  flowslam::sim::SequenceGenerator generator(spec);
+  flowslam::sim::WriteOptions write_options;
+  write_options.depth = false;
+  const std::string name = spec.name;
+  if (progress) {
+    write_options.progress = [name](int done, int total) {
+      if (done == total || done % 20 == 0) {
+        std::fprintf(stderr, "\rrendering %s: %d/%d frames", name.c_str(), done, total);
+      }
+      if (done == total) std::fputc('\n', stderr);
+    };
+  }
+  flowslam::sim::write_sequence(generator, partial, write_options);
+  fs::remove_all(dir, ec);
+  fs::create_directories(dir.parent_path());
+  fs::rename(partial, dir);
+  return true;
+}
+
+}  // namespace flowslam_study
