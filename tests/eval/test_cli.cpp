@@ -1,5 +1,8 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // flowslam_eval as a user runs it: files in, table / JSON / plot out, clear errors and exit codes.
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -23,8 +26,13 @@ struct Run {
   std::string output;
 };
 
+// Per process: ctest -j runs the cases of this file as parallel processes.
+fs::path scratch(const std::string& name) {
+  return fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
+}
+
 Run run(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / "flowslam_test_cli.log";
+  const fs::path log = scratch("flowslam_test_cli.log");
   const std::string cmd = std::string(FLOWSLAM_EVAL_EXE) + " " + args + " > " + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   std::ifstream in(log);
@@ -33,7 +41,7 @@ Run run(const std::string& args) {
 }
 
 fs::path dir() {
-  const fs::path d = fs::temp_directory_path() / "flowslam_test_cli";
+  const fs::path d = scratch("flowslam_test_cli");
   fs::create_directories(d);
   return d;
 }

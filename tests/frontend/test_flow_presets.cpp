@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -181,4 +182,64 @@ TEMPLATE_TEST_CASE("the three presets on easy_00: initialize early, track every 
     CHECK(f.below_one > 0.3);
     CHECK(slam->context().frontend.cache_size() <= 12 + 16 + 1);
   }
+}
+
+TEMPLATE_TEST_CASE("the three presets relocalize after a kidnap to an earlier place within 10 frames",
+                   "[frontend][presets][relocalization][integration]", OrbSlam3, OrbSlam3OFWith<DisFlow>,
+                   OrbSlam3OFUWith<DisFlow>) {
+  // Frames 0–59 of easy_00, then frames 20–39 again (the camera jumps back 4 m, to a place of the map); the stamps
+  // go on increasing. Issue 7: relocalized within 10 frames of the kidnap, into the same map, at the pose it had
+  // when it first saw those images.
+  const Segment& seg = easy_00();
+  constexpr std::size_t kKidnapAt = 60, kBackTo = 20, kAfter = 20;
+  auto slam = make_slam<TestType>(seg);
+  const TimestampNs dt = seg.stamps[1] - seg.stamps[0];
+  std::vector<TrackResult> after;
+  for (std::size_t i = 0; i < kKidnapAt; ++i) slam->track(seg.images[i], seg.stamps[i]);
+  REQUIRE(slam->state() == TrackingState::ok);
+  for (std::size_t k = 0; k < kAfter; ++k) {
+    after.push_back(slam->track(seg.images[kBackTo + k], seg.stamps.back() + static_cast<TimestampNs>(k + 1) * dt));
+  }
+  slam->shutdown();
+  std::ostringstream states;
+  std::size_t first_ok = after.size();
+  for (std::size_t k = 0; k < after.size(); ++k) {
+    states << ' ' << kKidnapAt + k << ':' << to_string(after[k].state) << '/' << after[k].inliers;
+    if (after[k].state == TrackingState::ok && first_ok == after.size()) first_ok = k;
+  }
+  WARN("after the kidnap at frame " << kKidnapAt << " (frame:state/inliers):" << states.str() << "; relocalizations "
+                                    << slam->relocalizations() << ", maps " << slam->num_maps());
+  REQUIRE(first_ok < 10);
+  for (std::size_t k = first_ok; k < after.size(); ++k) CHECK(after[k].state == TrackingState::ok);
+  CHECK(slam->num_maps() == 1);
+  // The relocalized poses are those the same images had the first time, within 2 % of the path.
+  const Trajectory est = slam->trajectory();
+  double path = 0.0;
+  for (std::size_t i = 1; i < kKidnapAt; ++i) {
+    path += (seg.gt.poses[i].translation() - seg.gt.poses[i - 1].translation()).norm();
+  }
+  const auto pose_at = [&](TimestampNs t) -> std::optional<SE3d> {
+    for (std::size_t i = 0; i < est.size(); ++i) {
+      if (est.stamps_ns[i] == t) return est.poses[i];
+    }
+    return std::nullopt;
+  };
+  // The map's scale: the estimated path over the ground-truth one on the first visit.
+  double est_path = 0.0;
+  std::optional<SE3d> previous;
+  for (std::size_t i = 0; i < kKidnapAt; ++i) {
+    const auto p = pose_at(seg.stamps[i]);
+    if (p && previous) est_path += (p->translation() - previous->translation()).norm();
+    if (p) previous = p;
+  }
+  REQUIRE(est_path > 0.0);
+  int compared = 0;
+  for (std::size_t k = first_ok; k < after.size(); ++k) {
+    const auto again = pose_at(seg.stamps.back() + static_cast<TimestampNs>(k + 1) * dt);
+    const auto first = pose_at(seg.stamps[kBackTo + k]);
+    if (!again || !first) continue;
+    ++compared;
+    CHECK((again->translation() - first->translation()).norm() < 0.02 * est_path);
+  }
+  CHECK(compared >= 5);
 }

@@ -227,14 +227,15 @@ void check_loops(const OrbSlam3& slam, const SimSegment& seg, std::int64_t revis
 
 }  // namespace
 
-// ORB-SLAM3 DetectNBestCandidates: no covisibles, > 0.8 × max common words, scores accumulated over 10 covisibles,
-// the best 3.
+// ORB-SLAM3 DetectNBestCandidates: no covisibles, > 0.8 × the most shared words (as a fraction of the larger word set:
+// keyframe_database.hpp's deviation), scores accumulated over 10 covisibles, the best 3.
 TEST_CASE("KeyFrameDatabase::loop_candidates (DetectNBestCandidates)", "[loop_closing][database]") {
   const auto voc = flowslam::testing::vocabulary();
   std::deque<KeyFrame> kfs;
   // Query words 0..9. Keyframes: 0 shares 10 (a covisible of the query: excluded), 1 shares 9, 2 shares 8 and 3
-  // shares 9 (2 and 3 covisible: one group), 4 shares 7 (not more than int(0.8 × 9) = 7, the most among the
-  // others being 9: not scored), 5 shares 10 but is bad, 6 shares 9 with extra words (a lower score), 7 shares 9.
+  // shares 9 (2 and 3 covisible: one group), 4 shares 7 (not more than 0.8 × 9 of 10, the most among the others
+  // being 9 of 10: not scored), 5 shares 10 but is bad, 6 shares 9 of its 20 words (0.45: not scored, as the 5×-feature
+  // initial keyframes sharing many words by their size alone), 7 shares 9.
   const std::vector<WordId> query_words{0, 1, 2, 3, 4, 5, 6, 7, 8, 9};
   kfs.push_back(bow_keyframe(0, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9}));
   kfs.push_back(bow_keyframe(1, {0, 1, 2, 3, 4, 5, 6, 7, 8, 20}));
@@ -257,16 +258,13 @@ TEST_CASE("KeyFrameDatabase::loop_candidates (DetectNBestCandidates)", "[loop_cl
   CHECK_FALSE(got.contains(0));  // excluded
   CHECK_FALSE(got.contains(4));  // too few common words
   CHECK_FALSE(got.contains(5));  // bad
-  // 2 and 3 form one group represented by the better of the two (3: 9 common words); 1, 6 and 7 stand alone.
-  CHECK(got == std::set<KeyFrameId>{1, 3, 6, 7});
-  // Accumulated: the group {2, 3} scores s2 + s3 and comes first; 6 (diluted by its extra words) comes last.
-  REQUIRE(all.size() == 4);
-  CHECK(all.front() == 3);
-  CHECK(all.back() == 6);
-  CHECK(voc->score(query, kfs[6].data->bow) < voc->score(query, kfs[1].data->bow));
-  // The best 3 only, in the same order.
-  const auto best3 = db.loop_candidates(query, *voc, access, excluded);
-  CHECK(best3 == std::vector<KeyFrameId>(all.begin(), all.begin() + 3));
+  CHECK_FALSE(got.contains(6));  // 9 shared words of 20
+  // 2 and 3 form one group represented by the better of the two (3: 9 common words); 1 and 7 stand alone.
+  CHECK(got == std::set<KeyFrameId>{1, 3, 7});
+  // Accumulated: the group {2, 3} scores s2 + s3 and comes first; 1 and 7 score the same (ties by id).
+  CHECK(all == std::vector<KeyFrameId>{3, 1, 7});
+  // The best 2 only, in the same order.
+  CHECK(db.loop_candidates(query, *voc, access, excluded, 2) == std::vector<KeyFrameId>{3, 1});
   // Nothing shares a word: no candidate.
   CHECK(db.loop_candidates(bow_keyframe(98, {100, 101}).data->bow, *voc, access, excluded).empty());
   // Erased keyframes are not returned.

@@ -449,11 +449,11 @@ TEST_CASE("OrbSlam3 bad input: a black frame in the middle of tracking is report
 }
 
 TEST_CASE("OrbSlam3 after a relocalization the next frames keep tracking (no relapse into RECENTLY_LOST)",
-          "[pipeline][synthetic][bad-input][!mayfail]") {
-  // Measured: relocalized at 22 (pose error vs GT relative to frame 20: 0.07 deg, 3.6 mm at the run's scale), then
-  // frame 23's TrackReferenceKeyFrame finds 60 BoW matches but keeps 3 inliers -> RECENTLY_LOST; relocalized at 24,
-  // lost at 25 (66 matches, 2 inliers), relocalized at 26, tracked from 27 on. ORB-SLAM3 tracks the frames after a
-  // relocalization with TrackReferenceKeyFrame from the relocalized pose, which should keep nearly all of 60 matches.
+          "[pipeline][synthetic][bad-input]") {
+  // Was [!mayfail]: the keyframe database's raw shared-word count made the two 5×-feature initial keyframes the only
+  // relocalization candidates, so the tracker relocalized against keyframe 0 and the next frame's
+  // TrackReferenceKeyFrame (60 BoW matches, 3 inliers) relapsed into RECENTLY_LOST. With the shared words counted as a
+  // fraction of the larger word set (map/keyframe_database.hpp) it relocalizes once and tracks every frame after.
   const BadInputRun& b = bad_input_run();
   std::size_t first_ok = b.after.size();
   for (std::size_t k = 0; k < b.after.size(); ++k) {

@@ -41,6 +41,7 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --realtime             feed frames at their time stamps (sleep until due), as ORB-SLAM3's examples do
   --max-frames N         stop after N frames
   --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
+  --kidnap AT:TO         from frame AT on, show frame TO, TO+1, ... (TO < AT: a kidnap to an earlier place; no ATE)
   --out FILE             all-frame trajectory (TUM, T_world_cam; tracked frames of the largest map)
   --keyframes-out FILE   keyframe trajectory (TUM)
   --json FILE            JSON summary (frames, tracked_frames, init_frame, keyframes, map_points, maps,
@@ -106,6 +107,15 @@ int main(int argc, char** argv) {
       if (colon == std::string::npos) usage_error("--blackout takes START:COUNT");
       options.faults.blackout_start = std::stoi(v.substr(0, colon));
       options.faults.blackout_count = std::stoi(v.substr(colon + 1));
+    } else if (a == "--kidnap") {
+      const std::string v = value();
+      const auto colon = v.find(':');
+      if (colon == std::string::npos) usage_error("--kidnap takes AT:TO");
+      options.faults.kidnap_at = std::stoi(v.substr(0, colon));
+      options.faults.kidnap_to = std::stoi(v.substr(colon + 1));
+      if (options.faults.kidnap_to < 0 || options.faults.kidnap_to >= options.faults.kidnap_at) {
+        usage_error("--kidnap AT:TO needs 0 <= TO < AT");
+      }
     } else if (a == "--out") out = value();
     else if (a == "--keyframes-out") kf_out = value();
     else if (a == "--json") json = value();

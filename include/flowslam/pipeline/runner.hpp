@@ -37,6 +37,10 @@ struct FrameRow {
 struct RunFaults {
   int blackout_start = -1;  ///< frames [start, start + count) are replaced by black images
   int blackout_count = 0;
+  /// A kidnap: from frame `kidnap_at` on, frame i shows the image of frame kidnap_to + (i − kidnap_at) (an earlier
+  /// place, so relocalization must recognize it; the stamps go on increasing). No ATE is computed for such a run.
+  int kidnap_at = -1;
+  int kidnap_to = 0;
 };
 
 struct RunOptions {
@@ -114,7 +118,14 @@ struct RunSummary {
 template <class SlamT>
 RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions& options = {}) {
   RunSummary s;
-  const std::size_t n = options.max_frames > 0 ? std::min(options.max_frames, dataset.size()) : dataset.size();
+  std::size_t n = options.max_frames > 0 ? std::min(options.max_frames, dataset.size()) : dataset.size();
+  const RunFaults& faults = options.faults;
+  if (faults.kidnap_at >= 0) {
+    if (faults.kidnap_to < 0 || faults.kidnap_to >= faults.kidnap_at) {
+      throw Error("kidnap: the target frame must come before the kidnap frame");
+    }
+    n = std::min(n, static_cast<std::size_t>(faults.kidnap_at) + dataset.size() - static_cast<std::size_t>(faults.kidnap_to));
+  }
   double sum_frame_ms = 0.0, sum_track_ms = 0.0;
   std::size_t timed = 0;
   const auto run_start = std::chrono::steady_clock::now();
@@ -128,12 +139,13 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
     const auto t0 = std::chrono::steady_clock::now();
     cv::Mat image;
     try {
-      image = dataset.load_image(i);
+      const bool kidnapped = faults.kidnap_at >= 0 && static_cast<int>(i) >= faults.kidnap_at;
+      image = dataset.load_image(kidnapped ? i - static_cast<std::size_t>(faults.kidnap_at - faults.kidnap_to) : i);
     } catch (const Error& e) {
       row.message = e.what();
     }
-    const int bs = options.faults.blackout_start;
-    if (bs >= 0 && static_cast<int>(i) >= bs && static_cast<int>(i) < bs + options.faults.blackout_count &&
+    const int bs = faults.blackout_start;
+    if (bs >= 0 && static_cast<int>(i) >= bs && static_cast<int>(i) < bs + faults.blackout_count &&
         !image.empty()) {
       image = cv::Mat::zeros(image.size(), image.type());
     }
@@ -186,7 +198,7 @@ RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions
   s.mean_tracking_ms = timed > 0 ? sum_track_ms / static_cast<double>(timed) : 0.0;
   s.mean_mapping_ms_per_keyframe =
       slam.keyframes_processed() > 0 ? slam.mapping_ms_total() / slam.keyframes_processed() : 0.0;
-  if (dataset.has_ground_truth()) s.ate = evaluate_against(dataset, s.trajectory);
+  if (dataset.has_ground_truth() && faults.kidnap_at < 0) s.ate = evaluate_against(dataset, s.trajectory);
   return s;
 }
 

@@ -491,8 +491,10 @@ class Slam {
     }
   }
 
-  // Pose optimization, then drop outliers (the matches, not the points); returns inliers with observations.
-  int optimize_and_discard(Map& map) {
+  // Pose optimization, then drop outliers (the matches, not the points); returns inliers with observations. Tracking
+  // marks the dropped points seen in this frame (not searched again in the local map); relocalization does not
+  // (ORB-SLAM3 Relocalization only clears the match).
+  int optimize_and_discard(Map& map, bool mark_outliers_seen = true) {
     optimize_frame_pose(current_, map, ctx_.camera, ctx_.levels(), ctx_.weighting, ctx_.backend);
     int inliers = 0;
     for (std::size_t i = 0; i < current_.size(); ++i) {
@@ -501,7 +503,7 @@ class Slam {
       if (current_.outlier[i]) {
         current_.map_points[i] = kNone;
         current_.outlier[i] = false;
-        if (map.valid(pid)) map.point(pid).last_frame_seen = current_.id;  // not searched again in the local map
+        if (mark_outliers_seen && map.valid(pid)) map.point(pid).last_frame_seen = current_.id;
       } else if (map.valid(pid) && map.point(pid).num_observations() > 0) {
         ++inliers;
       }
@@ -594,31 +596,17 @@ class Slam {
         current_.map_points[static_cast<std::size_t>(i2)] = kf.map_points[static_cast<std::size_t>(i1)];
       }
       current_.T_cam_world = pnp->T_cam_world;
-      const auto refine = [&] {
-        optimize_frame_pose(current_, map, ctx_.camera, ctx_.levels(), ctx_.weighting, ctx_.backend);
-        int good = 0;
-        for (std::size_t i = 0; i < current_.size(); ++i) {
-          if (current_.map_points[i] < 0) continue;
-          if (current_.outlier[i]) {
-            current_.map_points[i] = kNone;
-            current_.outlier[i] = false;
-          } else {
-            ++good;
-          }
-        }
-        return good;
-      };
-      int good = refine();
+      int good = optimize_and_discard(map, false);
       if (good < 10) continue;
       if (good < min_inliers) {
         const int extra = search_keyframe_by_projection(map, kf, *current_.data, current_.map_points,
                                                         current_.T_cam_world, ctx_.camera, ctx_.levels(), 10.0, 100);
         if (good + extra >= min_inliers) {
-          good = refine();
+          good = optimize_and_discard(map, false);
           if (good > 30 && good < min_inliers) {
             const int more = search_keyframe_by_projection(map, kf, *current_.data, current_.map_points,
                                                            current_.T_cam_world, ctx_.camera, ctx_.levels(), 3.0, 64);
-            if (good + more >= min_inliers) good = refine();
+            if (good + more >= min_inliers) good = optimize_and_discard(map, false);
           }
         }
       }
