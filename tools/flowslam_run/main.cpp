@@ -57,14 +57,8 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
 }
 
 std::shared_ptr<const flowslam::Vocabulary> load_vocabulary(const std::string& path) {
-  namespace fs = std::filesystem;
   if (path.empty()) usage_error("no vocabulary: pass --vocabulary FILE");
-  const fs::path p(path);
-  if (p.extension() == ".txt") {
-    return std::make_shared<const flowslam::Vocabulary>(
-        flowslam::Vocabulary::load_cached(p.string(), p.string() + ".fsvoc"));
-  }
-  return std::make_shared<const flowslam::Vocabulary>(flowslam::Vocabulary::load_binary(p.string()));
+  return std::make_shared<const flowslam::Vocabulary>(flowslam::Vocabulary::load_file(path));
 }
 
 void write_text(const std::string& path, const std::string& text) {

@@ -90,12 +90,7 @@ std::vector<std::string> split_list(const std::string& s) {
 
 std::shared_ptr<const flowslam::Vocabulary> load_vocabulary(const std::string& path) {
   if (path.empty()) usage_error("no vocabulary: pass --vocabulary FILE");
-  const fs::path p(path);
-  if (p.extension() == ".txt") {
-    return std::make_shared<const flowslam::Vocabulary>(
-        flowslam::Vocabulary::load_cached(p.string(), p.string() + ".fsvoc"));
-  }
-  return std::make_shared<const flowslam::Vocabulary>(flowslam::Vocabulary::load_binary(p.string()));
+  return std::make_shared<const flowslam::Vocabulary>(flowslam::Vocabulary::load_file(path));
 }
 
 /// A sequence of the study: a suite sequence (rendered into the cache) or a dataset folder.

@@ -127,6 +127,9 @@ class Vocabulary {
   /// Loads `cache_path` when it is a valid binary cache; otherwise loads `text_path` and (re)writes the cache.
   /// The cache is not checked against the text file's contents: delete it when the text file changes.
   [[nodiscard]] static Vocabulary load_cached(const std::string& text_path, const std::string& cache_path);
+  /// What the programs' --vocabulary takes: a DBoW2 text file (`.txt`, e.g. ORB-SLAM3's ORBvoc.txt, cached beside it
+  /// as `.txt.fsvoc`) or a binary cache (anything else).
+  [[nodiscard]] static Vocabulary load_file(const std::string& path);
 
   [[nodiscard]] int branching() const noexcept { return k_; }
   [[nodiscard]] int depth() const noexcept { return depth_; }
@@ -733,6 +736,11 @@ inline Vocabulary Vocabulary::load_binary(const std::string& path) {
     throw fail("node " + std::to_string(bad) + " is an inner node without children or has more than k children");
   }
   return voc;
+}
+
+inline Vocabulary Vocabulary::load_file(const std::string& path) {
+  if (std::filesystem::path(path).extension() == ".txt") return load_cached(path, path + ".fsvoc");
+  return load_binary(path);
 }
 
 inline Vocabulary Vocabulary::load_cached(const std::string& text_path, const std::string& cache_path) {

@@ -12,6 +12,7 @@
 #include <functional>
 #include <list>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <thread>
 #include <vector>
@@ -97,14 +98,8 @@ class LocalMapper {
   /// (observations, connections), so that the correction moves them too; they then go to the sink. The caller holds
   /// ctx.mutex.
   void empty_queue() {
-    while (true) {
-      KeyFrameId kid;
-      {
-        std::lock_guard lock(queue_mutex_);
-        if (queue_.empty()) break;
-        kid = queue_.front();
-        queue_.pop_front();
-      }
+    while (const auto next = pop_queued(false)) {
+      const KeyFrameId kid = *next;
       Map& map = ctx_.map();
       if (kid >= static_cast<KeyFrameId>(map.keyframes().size()) || map.keyframe(kid).bad) continue;
       process_new_keyframe(map, kid);
@@ -142,17 +137,7 @@ class LocalMapper {
 
   /// Sequential mode: processes every queued keyframe now. The caller holds ctx.mutex.
   void process_pending() {
-    while (true) {
-      KeyFrameId kid;
-      {
-        std::lock_guard lock(queue_mutex_);
-        if (queue_.empty()) break;
-        kid = queue_.front();
-        queue_.pop_front();
-        abort_ba_ = false;
-      }
-      process(kid, nullptr);
-    }
+    while (const auto kid = pop_queued(true)) process(*kid, nullptr);
     idle_ = true;
   }
 
@@ -160,6 +145,15 @@ class LocalMapper {
   [[nodiscard]] int processed() const { return processed_.load(); }
 
  private:
+  // The next queued keyframe, if any; `reset_abort` clears a local-BA abort request raised by its insertion.
+  std::optional<KeyFrameId> pop_queued(bool reset_abort) {
+    std::lock_guard lock(queue_mutex_);
+    if (queue_.empty()) return std::nullopt;
+    const KeyFrameId kid = queue_.front();
+    queue_.pop_front();
+    if (reset_abort) abort_ba_ = false;
+    return kid;
+  }
   bool new_keyframes() const {
     std::lock_guard lock(queue_mutex_);
     return !queue_.empty();
