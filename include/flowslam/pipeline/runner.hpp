@@ -118,13 +118,11 @@ struct RunSummary {
 template <class SlamT>
 RunSummary run_sequence(SlamT& slam, const AnyDataset& dataset, const RunOptions& options = {}) {
   RunSummary s;
-  std::size_t n = options.max_frames > 0 ? std::min(options.max_frames, dataset.size()) : dataset.size();
+  const std::size_t n = options.max_frames > 0 ? std::min(options.max_frames, dataset.size()) : dataset.size();
   const RunFaults& faults = options.faults;
-  if (faults.kidnap_at >= 0) {
-    if (faults.kidnap_to < 0 || faults.kidnap_to >= faults.kidnap_at) {
-      throw Error("kidnap: the target frame must come before the kidnap frame");
-    }
-    n = std::min(n, static_cast<std::size_t>(faults.kidnap_at) + dataset.size() - static_cast<std::size_t>(faults.kidnap_to));
+  // A kidnap shows earlier images at the later frames' stamps: every image index stays below the frame index.
+  if (faults.kidnap_at >= 0 && (faults.kidnap_to < 0 || faults.kidnap_to >= faults.kidnap_at)) {
+    throw Error("kidnap: the target frame must come before the kidnap frame");
   }
   double sum_frame_ms = 0.0, sum_track_ms = 0.0;
   std::size_t timed = 0;
