@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <Eigen/Core>
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
@@ -65,8 +67,14 @@ const Frames& frames() {
   return f;
 }
 
+/// The weights benchmarked: FLOWSLAM_FLOW_WEIGHTS in the environment (e.g. the fine-grid model), else the default.
+std::string weights_path() {
+  if (const char* e = std::getenv("FLOWSLAM_FLOW_WEIGHTS"); e != nullptr && *e != '\0') return e;
+  return FLOWSLAM_FLOW_WEIGHTS;
+}
+
 FlowGRUNet& net() {
-  static FlowGRUNet n{fs::path(FLOWSLAM_FLOW_WEIGHTS)};
+  static FlowGRUNet n{fs::path(weights_path())};
   return n;
 }
 
@@ -184,7 +192,7 @@ int main(int argc, char** argv) {
   const double mean_it = mean_iterations_k1();
   const int n_it = mean_it > 0.0 ? static_cast<int>(std::lround(mean_it)) : 12;
   std::printf("FlowGRU weights %s (step %ld); frames: %s; mean stop-rule iterations on hospital k=1: %.2f -> N = %d\n",
-              FLOWSLAM_FLOW_WEIGHTS, net().step(), frames().real ? "hospital 100->101" : "random (data absent)", mean_it,
+              weights_path().c_str(), net().step(), frames().real ? "hospital 100->101" : "random (data absent)", mean_it,
               n_it);
   std::printf("FLOP per cached pair at N: %.3f GFLOP (1 encoder pass + volume + N iterations)\n",
               net().flops(640, 480, n_it) * 1e-9);
@@ -206,12 +214,18 @@ int main(int argc, char** argv) {
   // The same network in PyTorch, same weights, same thread count and iterations, in the same run.
   const char* skip = std::getenv("FLOWSLAM_BENCH_NO_TORCH");
   if ((skip == nullptr || *skip == '\0') && fs::exists("/usr/bin/python3")) {
-    std::string cmd = "/usr/bin/python3 " + std::string(FLOWSLAM_FLOW_TORCH_SCRIPT) + " --weights " + FLOWSLAM_FLOW_WEIGHTS +
+    std::string cmd = "/usr/bin/python3 " + std::string(FLOWSLAM_FLOW_TORCH_SCRIPT) + " --weights " + weights_path() +
                       " --threads 1 --iters " + std::to_string(n_it);
-    if (frames().real) cmd += " --image1 " + frame_path(100).string() + " --image2 " + frame_path(101).string();
+    // The exact gray frames the C++ benchmarks used, as binary PGM (the script needs no image library).
+    const fs::path tmp = fs::temp_directory_path() / ("flowslam_bench_flow_" + std::to_string(::getpid()));
+    fs::create_directories(tmp);
+    cv::imwrite((tmp / "a.pgm").string(), frames().a);
+    cv::imwrite((tmp / "b.pgm").string(), frames().b);
+    cmd += " --image1 " + (tmp / "a.pgm").string() + " --image2 " + (tmp / "b.pgm").string();
     std::printf("PyTorch: %s\n", cmd.c_str());
     std::fflush(stdout);
     if (std::system(cmd.c_str()) != 0) std::printf("PyTorch comparison failed\n");
+    fs::remove_all(tmp);
   }
   return 0;
 }

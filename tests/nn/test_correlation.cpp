@@ -71,7 +71,8 @@ TEMPLATE_TEST_CASE("CorrPyramid::lookup equals brute-force bilinear window sampl
   using S = TestType;
   std::mt19937 rng(37);
   const Index d = 8, h1 = 6, w1 = 7, h2 = 12, w2 = 16;
-  const int levels = 3, r = 2;
+  const int levels = 3;
+  const int r = GENERATE(2, 8);  // 8: beyond the separable patch path (radius ≤ 7), the plain gather
   Tensor3<S> f1(d, h1, w1), f2(d, h2, w2);
   fill_uniform(f1, rng);
   fill_uniform(f2, rng);

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # PyTorch CPU timing of the same FlowGRU pair computation bench_flow times in C++ (same weights, threads, iterations).
-"""Usage: /usr/bin/python3 tools/flowslam_flow/bench_flowgru_torch.py --weights W --iters N [--image1 A --image2 B]
+"""Usage: /usr/bin/python3 tools/flowslam_flow/bench_flowgru_torch.py --weights W --iters N [--image1 A.pgm --image2 B.pgm]
        [--threads 1] [--repeat 20]
 
 Times one frame pair with the source frame's features cached, exactly the work of bench_flow's
@@ -26,10 +26,26 @@ from export import load_weights  # noqa: E402
 
 
 def gray(path):
-    from PIL import Image
-    rgb = np.asarray(Image.open(path).convert("RGB"), dtype=np.float64)
-    g = 0.299 * rgb[..., 0] + 0.587 * rgb[..., 1] + 0.114 * rgb[..., 2]
-    return torch.from_numpy(np.clip(np.round(g), 0, 255).astype(np.float32))[None, None]
+    """An 8-bit binary PGM (P5), as bench_flow writes the frames it timed → (1, 1, H, W) float32."""
+    with open(path, "rb") as f:
+        data = f.read()
+    fields, pos = [], 0
+    while len(fields) < 4:  # magic, width, height, maxval; '#' comments skipped
+        while data[pos:pos + 1].isspace():
+            pos += 1
+        if data[pos:pos + 1] == b"#":
+            pos = data.index(b"\n", pos)
+            continue
+        end = pos
+        while not data[end:end + 1].isspace():
+            end += 1
+        fields.append(data[pos:end])
+        pos = end
+    if fields[0] != b"P5" or int(fields[3]) != 255:
+        sys.exit(f"{path}: not an 8-bit binary PGM")
+    w, h = int(fields[1]), int(fields[2])
+    img = np.frombuffer(data, dtype=np.uint8, count=w * h, offset=pos + 1).reshape(h, w)
+    return torch.from_numpy(img.astype(np.float32))[None, None]
 
 
 def main():

@@ -89,8 +89,9 @@ CONFIGS = {
     # §3 XS fallback: widths 12/16/24, 24-d features, h = 24.
     "xs": FlowGRUConfig(name="flowgru_xs", widths=(12, 16, 24), feat_dim=24, hidden_dim=24, context_dim=12,
                         corr_enc=24, flow_enc=12, motion_dim=24, head_dim=24),
-    # S widths on the paper's finer 80×60 grid (no input downsampling, 8 px per cell).
-    "s_fine": FlowGRUConfig(name="flowgru_s_fine", downsample=1),
+    # S widths on the paper's finer 80×60 grid (no input downsampling, 8 px per cell); a 4th pyramid level keeps
+    # the lookup's reach in pixels (radius 3 at level 3 = 24 cells = 192 px, as S's level 2 = 12 cells of 16 px).
+    "s_fine": FlowGRUConfig(name="flowgru_s_fine", downsample=1, levels=4),
 }
 
 

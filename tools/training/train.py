@@ -282,6 +282,29 @@ def save_state(path, model, opt, step, next_chunk, wall, args):
     os.replace(tmp, path)
 
 
+def warm_start(model, st) -> str:
+    """Copies the tensors of checkpoint `st` into `model`: equal shapes whole; where only the input-channel
+    dimension (dim 1) grew (e.g. the motion encoder's correlation input with one more pyramid level), the old
+    channels are copied and the new ones start at zero, so the warm-started network computes what the old did."""
+    src = st["model"] if "model" in st else st
+    own = model.state_dict()
+    copied, padded = 0, []
+    for k, t in own.items():
+        if k not in src:
+            continue
+        s = src[k]
+        if s.shape == t.shape:
+            own[k] = s.clone()
+            copied += 1
+        elif s.dim() == t.dim() and s.dim() >= 2 and s.shape[0] == t.shape[0] and s.shape[2:] == t.shape[2:] \
+                and s.shape[1] < t.shape[1]:
+            own[k] = torch.zeros_like(t)
+            own[k][:, :s.shape[1]] = s
+            padded.append(k)
+    model.load_state_dict(own)
+    return f"{copied} tensors copied, zero-padded inputs of {padded or 'none'}, {len(own) - copied - len(padded)} fresh"
+
+
 def lr_at(step, a):
     if step < a.warmup:
         return a.lr * (step + 1) / a.warmup
@@ -298,6 +321,9 @@ def main():
     ap.add_argument("--state", default=None, help="checkpoint (default OUT_DIR/train_state.pt)")
     ap.add_argument("--log", default=None, help="CSV log (default OUT_DIR/train_log.csv)")
     ap.add_argument("--steps", type=int, default=60000, help="schedule length (cosine decay end)")
+    ap.add_argument("--init-from", default=None,
+                    help="warm start (only when --state does not exist yet): a checkpoint or exported state of another "
+                         "config; tensors of equal shape are copied, a larger input dimension is zero-padded")
     ap.add_argument("--stop-at", type=int, default=None, help="exit after this global step (smoke runs)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--iters", type=int, default=6, help="fixed K during training")
@@ -338,6 +364,8 @@ def main():
         opt.load_state_dict(st["opt"])
         step, next_chunk, wall0 = st["step"], st["next_chunk"], st["wall"]
         log(f"resumed {a.state}: step {step}, next chunk {next_chunk}, {wall0:.0f} s trained")
+    elif a.init_from:
+        log(f"warm start from {a.init_from}: {warm_start(model, torch.load(a.init_from, map_location='cpu'))}")
     log(f"{cfg.name}: {fg.count_params(model)} params, config {cfg.to_json()}")
 
     # held-out batch: fixed seed, cached

@@ -133,7 +133,12 @@ class CorrPyramid {
 
  private:
   /// The (2r+1)² bilinear samples of one target map `c` (h × w) around (x, y), written with stride `out_stride`
-  /// in x-offset-major order. Taps are combined as grid_sample does: nw, ne, sw, se.
+  /// in x-offset-major order, taps outside the map counting 0 (grid_sample's zero padding).
+  ///
+  /// Hand-written rather than a per-sample 4-tap gather (the profile's hot spot: 1/3 of a FlowGRU iteration): the
+  /// (2r+2)² integer taps are read once into a patch, then interpolated separably — along x into (2r+2) × (2r+1)
+  /// rows, then along y — 2 multiply-adds per output instead of 4 bounds-checked reads and 4 products. Equal to
+  /// grid_sample's nw/ne/sw/se sum up to float rounding (≤ 1e-6 relative).
   static void sample_window(const S* c, Index h, Index w, S x, S y, int r, S* out, Index out_stride) {
     const Index side = 2 * r + 1;
     // Queries so far outside that every tap misses (or NaN) give zeros; clamping first keeps floor() in range.
@@ -148,22 +153,40 @@ class CorrPyramid {
     const S fy0 = std::floor(y);
     const S ax = x - fx0;
     const S ay = y - fy0;
-    const auto x0 = static_cast<Index>(fx0);
-    const auto y0 = static_cast<Index>(fy0);
-    const S w_nw = (S(1) - ax) * (S(1) - ay);
-    const S w_ne = ax * (S(1) - ay);
-    const S w_sw = (S(1) - ax) * ay;
-    const S w_se = ax * ay;
-    const auto at = [&](Index yy, Index xx) { return (yy >= 0 && yy < h && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0); };
-    for (Index i = 0; i < side; ++i) {      // dx = i − r
-      const Index xx = x0 + i - r;
-      for (Index j = 0; j < side; ++j) {    // dy = j − r
-        const Index yy = y0 + j - r;
-        out[(i * side + j) * out_stride] =
-            w_nw * at(yy, xx) + w_ne * at(yy, xx + 1) + w_sw * at(yy + 1, xx) + w_se * at(yy + 1, xx + 1);
-      }
+    const Index px0 = static_cast<Index>(fx0) - r;  // the patch's first column and row
+    const Index py0 = static_cast<Index>(fy0) - r;
+    const Index ps = side + 1;                      // patch side
+    if (ps > kMaxPatchSide) {                       // radius > 7: no stack patch; the plain 4-tap gather
+      const auto at = [&](Index yy, Index xx) { return (yy >= 0 && yy < h && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0); };
+      for (Index i = 0; i < side; ++i)
+        for (Index j = 0; j < side; ++j)
+          out[(i * side + j) * out_stride] =
+              (S(1) - ay) * ((S(1) - ax) * at(py0 + j, px0 + i) + ax * at(py0 + j, px0 + i + 1)) +
+              ay * ((S(1) - ax) * at(py0 + j + 1, px0 + i) + ax * at(py0 + j + 1, px0 + i + 1));
+      return;
     }
+    S rows[kMaxPatchSide * kMaxPatchSide];  // rows[jj·side + i]: patch row jj interpolated along x at column i
+    const bool inside = px0 >= 0 && py0 >= 0 && px0 + ps <= w && py0 + ps <= h;
+    for (Index jj = 0; jj < ps; ++jj) {
+      const Index yy = py0 + jj;
+      S patch_row[kMaxPatchSide];
+      if (inside) {
+        std::copy(c + yy * w + px0, c + yy * w + px0 + ps, patch_row);
+      } else {
+        const bool row_in = yy >= 0 && yy < h;
+        for (Index i = 0; i < ps; ++i) {
+          const Index xx = px0 + i;
+          patch_row[i] = (row_in && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0);
+        }
+      }
+      for (Index i = 0; i < side; ++i) rows[jj * side + i] = (S(1) - ax) * patch_row[i] + ax * patch_row[i + 1];
+    }
+    for (Index i = 0; i < side; ++i)    // dx = i − r
+      for (Index j = 0; j < side; ++j)  // dy = j − r
+        out[(i * side + j) * out_stride] = (S(1) - ay) * rows[j * side + i] + ay * rows[(j + 1) * side + i];
   }
+
+  static constexpr Index kMaxPatchSide = 16;  ///< radius ≤ 7 uses the separable patch path
 
   std::vector<Tensor3<S>> levels_;
   Index h1_ = 0;
