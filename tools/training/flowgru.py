@@ -197,6 +197,71 @@ def corr_lookup(pyr, coords1, radius: int):
     return torch.cat(out, -1).permute(0, 3, 1, 2).contiguous()
 
 
+class _WindowLookup(torch.autograd.Function):
+    """One pyramid level of `corr_lookup` for training: the same values (to float rounding), a much cheaper backward.
+
+    grid_sample's backward allocates and zero-fills a volume-sized gradient for each of the K·L lookups of a
+    training step, and autograd then adds those K gradients per level: at the fine grid (a 1728² volume per pair at
+    384×288) that fill + add was 60 % of a step. Here the (2r+2)² integer taps around the query are gathered once
+    and interpolated separably (x, then y; the offsets are integers, so all (2r+1)² samples share the fractional
+    weights), and every iteration's backward scatter-adds into one gradient buffer per level (`sink`). The buffer is
+    handed to autograd by the last of the step's lookups to run its backward (in the model the first iteration's,
+    on which every later one depends); the others return no gradient for the volume. Every lookup of a step must
+    reach the loss. Coordinates get no gradient (the model detaches them).
+    """
+
+    @staticmethod
+    def forward(ctx, vol, q, radius: int, sink: dict):
+        b, _, h2, w2 = vol.shape
+        p = 2 * radius + 2
+        base = torch.floor(q)
+        frac = q - base
+        t = torch.arange(p, device=q.device)
+        xs = base[:, 0:1].long() - radius + t  # (B, P)
+        ys = base[:, 1:2].long() - radius + t
+        ok = ((ys >= 0) & (ys < h2))[:, :, None] & ((xs >= 0) & (xs < w2))[:, None, :]  # (B, P_y, P_x)
+        idx = (ys.clamp(0, h2 - 1) * w2)[:, :, None] + xs.clamp(0, w2 - 1)[:, None, :]
+        taps = torch.gather(vol.reshape(b, h2 * w2), 1, idx.reshape(b, p * p)).reshape(b, p, p) * ok
+        ax = frac[:, 0].view(b, 1, 1)
+        ay = frac[:, 1].view(b, 1, 1)
+        rows = (1 - ax) * taps[:, :, :-1] + ax * taps[:, :, 1:]  # (B, P_y, side_x)
+        out = (1 - ay) * rows[:, :-1, :] + ay * rows[:, 1:, :]  # (B, side_y, side_x)
+        ctx.save_for_backward(idx, ok, frac)
+        ctx.shape, ctx.sink = vol.shape, sink
+        sink["lookups"] = sink.get("lookups", 0) + 1
+        return out.transpose(1, 2).reshape(b, -1)  # x-offset-major, then y
+
+    @staticmethod
+    def backward(ctx, grad):
+        idx, ok, frac = ctx.saved_tensors
+        b, _, h2, w2 = ctx.shape
+        side = idx.shape[1] - 1
+        g = grad.reshape(b, side, side).transpose(1, 2)  # (B, side_y, side_x)
+        ax = frac[:, 0].view(b, 1, 1)
+        ay = frac[:, 1].view(b, 1, 1)
+        g_rows = F.pad((1 - ay) * g, (0, 0, 0, 1)) + F.pad(ay * g, (0, 0, 1, 0))  # (B, P_y, side_x)
+        g_taps = (F.pad((1 - ax) * g_rows, (0, 1)) + F.pad(ax * g_rows, (1, 0))) * ok  # (B, P_y, P_x)
+        if "grad" not in ctx.sink:
+            ctx.sink["grad"] = torch.zeros(b, h2 * w2, dtype=grad.dtype, device=grad.device)
+        acc = ctx.sink["grad"]
+        acc.scatter_add_(1, idx.reshape(b, -1), g_taps.reshape(b, -1))
+        ctx.sink["backwards"] = ctx.sink.get("backwards", 0) + 1
+        if ctx.sink["backwards"] < ctx.sink["lookups"]:
+            return None, None, None, None
+        return acc.view(ctx.shape), None, None, None
+
+
+def corr_lookup_train(pyr, coords1, radius: int, sinks: list):
+    """`corr_lookup` for training steps (see _WindowLookup); `sinks` holds one dict per level for the whole step."""
+    n, _, h, w = coords1.shape
+    c = coords1.detach().permute(0, 2, 3, 1).reshape(n * h * w, 2)
+    out = []
+    for lvl, vol in enumerate(pyr):
+        q = (c + 0.5) / (2 ** lvl) - 0.5
+        out.append(_WindowLookup.apply(vol, q, radius, sinks[lvl]).reshape(n, h, w, -1))
+    return torch.cat(out, -1).permute(0, 3, 1, 2).contiguous()
+
+
 def upsample(x, factor: int):
     """Bilinear upsampling by an integer factor, align_corners=False (edge-clamped); no value scaling."""
     return F.interpolate(x, scale_factor=factor, mode="bilinear", align_corners=False)
@@ -221,6 +286,7 @@ class FlowGRU(nn.Module):
         self.cfg = cfg
         self.encoder = Encoder(cfg)
         self.update = UpdateBlock(cfg)
+        self.fast_lookup = True  #: training steps use corr_lookup_train (same values, cheaper backward)
 
     def forward(self, x1, x2, iters: int = 6, stop_rule: bool = False, trace: dict | None = None):
         """x1, x2: prepared inputs (N,1,H,W) (see prepare_input). Returns a list with one entry per
@@ -236,9 +302,11 @@ class FlowGRU(nn.Module):
         coords1 = coords0.clone()
         preds = []
         n_iter = MAX_ITERS if stop_rule else iters
+        fast = self.fast_lookup and torch.is_grad_enabled() and trace is None
+        sinks = [{} for _ in pyr]
         for it in range(n_iter):
             coords1 = coords1.detach()  # RAFT: no gradient through the sampling positions
-            corr = corr_lookup(pyr, coords1, cfg.radius)
+            corr = corr_lookup_train(pyr, coords1, cfg.radius, sinks) if fast else corr_lookup(pyr, coords1, cfg.radius)
             flow = coords1 - coords0
             h, delta, log_b = self.update(h, inp, corr, flow)
             coords1 = coords1 + delta

@@ -73,8 +73,7 @@ class OrbMatching {
   /// TrackReferenceKeyFrame's SearchByBoW(refKF, F), ratio 0.7, orientation check (spec §6.2). Both BoW computed.
   std::vector<PointAssociation> track_reference_keyframe(const KeyFrame& reference, const FrameData& current,
                                                     std::int64_t /*id*/, const Map& map, const Vocabulary& /*voc*/) {
-    std::vector<char> usable_kf(reference.size(), 0);
-    for (std::size_t i = 0; i < reference.size(); ++i) usable_kf[i] = map.valid(reference.map_points[i]) ? 1 : 0;
+    const std::vector<char> usable_kf = map.valid_mask(reference);
     const std::vector<char> usable_frame(current.size(), 1);
     std::vector<PointAssociation> out;
     for (const auto& [i1, i2] : search_by_bow(reference.data->feature_vector, reference.data->features, usable_kf,

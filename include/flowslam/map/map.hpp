@@ -7,6 +7,7 @@
 #include <deque>
 #include <limits>
 #include <set>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -54,6 +55,24 @@ class Map {
 
   /// A map point id is usable when it names a point that is not bad.
   [[nodiscard]] bool valid(MapPointId id) const { return id >= 0 && !point(id).bad; }
+  /// Per keypoint of `kf`: 1 where it observes a valid point (the `usable` masks of SearchByBoW).
+  [[nodiscard]] std::vector<char> valid_mask(const KeyFrame& kf) const {
+    std::vector<char> mask(kf.size(), 0);
+    for (std::size_t i = 0; i < kf.size(); ++i) mask[i] = valid(kf.map_points[i]) ? 1 : 0;
+    return mask;
+  }
+  /// The valid points observed by the keyframes `kfs` (erased keyframes skipped), each once, in first-seen order.
+  [[nodiscard]] std::vector<MapPointId> unique_points(const std::vector<KeyFrameId>& kfs) const {
+    std::vector<MapPointId> out;
+    std::unordered_set<MapPointId> seen;
+    for (const KeyFrameId k : kfs) {
+      if (keyframe(k).bad) continue;
+      for (const MapPointId pid : keyframe(k).map_points) {
+        if (valid(pid) && seen.insert(pid).second) out.push_back(pid);
+      }
+    }
+    return out;
+  }
 
   KeyFrame& add_keyframe(KeyFrame kf) {
     kf.id = static_cast<KeyFrameId>(keyframes_.size());

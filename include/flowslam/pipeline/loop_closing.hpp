@@ -344,8 +344,7 @@ class LoopCloser {
     const auto& cfg = ctx_.config.loop;
     const ScaleLevels& levels = ctx_.levels();
     const std::size_t n_cov = static_cast<std::size_t>(cfg.covisibles);
-    std::vector<char> usable_current(kf.size(), 0);
-    for (std::size_t i = 0; i < kf.size(); ++i) usable_current[i] = map.valid(kf.map_points[i]) ? 1 : 0;
+    const std::vector<char> usable_current = map.valid_mask(kf);
     int best_matches = 0;
     Candidate best;
     std::uint64_t attempt = 0;
@@ -366,10 +365,8 @@ class LoopCloser {
       for (std::size_t w = 0; w < window.size(); ++w) {
         const KeyFrame& kw = map.keyframe(window[w]);
         if (kw.bad) continue;
-        std::vector<char> usable(kw.size(), 0);
-        for (std::size_t i = 0; i < kw.size(); ++i) usable[i] = map.valid(kw.map_points[i]) ? 1 : 0;
         pairs[w] = search_by_bow(kf.data->feature_vector, kf.data->features, usable_current, kw.data->feature_vector,
-                                 kw.data->features, usable, cfg.bow_ratio, true, kHammingThLow - 1);
+                                 kw.data->features, map.valid_mask(kw), cfg.bow_ratio, true, kHammingThLow - 1);
         if (static_cast<int>(pairs[w].size()) > most) {
           most = static_cast<int>(pairs[w].size());
           most_kf = window[w];
@@ -432,8 +429,7 @@ class LoopCloser {
         best.last_current_kf = kf.id;
         best.S_cam_world = S_cw;
         best.matched = matched;
-        std::vector<MapPointId> unused;
-        find_matches_by_projection(map, kf, km, S_cw, best.window, unused);
+        best.window = map.unique_points(projection_window(map, kf, km));
       }
     }
     if (best_matches == 0) return false;
@@ -486,11 +482,20 @@ class LoopCloser {
     return path > 0.0 ? shift / path : std::numeric_limits<double>::infinity();
   }
 
-  // ORB-SLAM3 FindMatchesByProjection: the window of km (its 10 best covisibles and itself; topped up with their
-  // covisibles not connected to kf when km has fewer than 10), projected into kf with S_cam_world (radius 3, Hamming
-  // ≤ 75). Fills `window` with the window's points and `matched` (per keypoint of kf); returns the matches.
+  // ORB-SLAM3 FindMatchesByProjection: the window of km (projection_window) projected into kf with S_cam_world
+  // (radius 3, Hamming ≤ 75). Fills `window` with the window's points and `matched` (per keypoint of kf); returns
+  // the matches.
   int find_matches_by_projection(const Map& map, const KeyFrame& kf, const KeyFrame& km, const Sim3d& S_cam_world,
                                  std::vector<MapPointId>& window, std::vector<MapPointId>& matched) const {
+    window = map.unique_points(projection_window(map, kf, km));
+    matched.assign(kf.size(), kNone);
+    return search_by_projection_sim3(map, kf, S_cam_world, window, matched, ctx_.camera, ctx_.levels(),
+                                     ctx_.config.loop.confirmation_radius, 1.5);
+  }
+
+  // FindMatchesByProjection's keyframes: km's 10 best covisibles and km itself, topped up with their covisibles not
+  // connected to kf when km has fewer than 10.
+  std::vector<KeyFrameId> projection_window(const Map& map, const KeyFrame& kf, const KeyFrame& km) const {
     const std::size_t n_cov = static_cast<std::size_t>(ctx_.config.loop.covisibles);
     std::vector<KeyFrameId> kfs = km.best_covisibles(n_cov);
     const std::size_t initial = kfs.size();
@@ -508,32 +513,14 @@ class LoopCloser {
         }
       }
     }
-    window.clear();
-    std::unordered_set<MapPointId> seen;
-    for (const KeyFrameId k : kfs) {
-      if (map.keyframe(k).bad) continue;
-      for (const MapPointId pid : map.keyframe(k).map_points) {
-        if (map.valid(pid) && seen.insert(pid).second) window.push_back(pid);
-      }
-    }
-    matched.assign(kf.size(), kNone);
-    return search_by_projection_sim3(map, kf, S_cam_world, window, matched, ctx_.camera, ctx_.levels(),
-                                     ctx_.config.loop.confirmation_radius, 1.5);
+    return kfs;
   }
 
   // The points of km and its best covisibles (DetectCommonRegionsFromBoW's vpMapPoints).
   std::vector<MapPointId> window_points(const Map& map, const KeyFrame& km) const {
     std::vector<KeyFrameId> kfs = km.best_covisibles(static_cast<std::size_t>(ctx_.config.loop.covisibles));
     kfs.push_back(km.id);
-    std::vector<MapPointId> out;
-    std::unordered_set<MapPointId> seen;
-    for (const KeyFrameId k : kfs) {
-      if (map.keyframe(k).bad) continue;
-      for (const MapPointId pid : map.keyframe(k).map_points) {
-        if (map.valid(pid) && seen.insert(pid).second) out.push_back(pid);
-      }
-    }
-    return out;
+    return map.unique_points(kfs);
   }
 
   // Sim3Solver's input (ORB-SLAM3 Sim3Solver constructor): for each current keypoint with its own point X1 and a

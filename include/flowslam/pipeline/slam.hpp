@@ -574,9 +574,7 @@ class Slam {
     const int min_inliers = ctx_.config.relocalization_min_inliers;
     for (const KeyFrameId k : candidates) {
       const KeyFrame& kf = map.keyframe(k);
-      std::vector<char> usable(kf.size(), 0);
-      for (std::size_t i = 0; i < kf.size(); ++i) usable[i] = map.valid(kf.map_points[i]) ? 1 : 0;
-      const auto pairs = search_by_bow(kf.data->feature_vector, kf.data->features, usable, current_.data->feature_vector,
+      const auto pairs = search_by_bow(kf.data->feature_vector, kf.data->features, map.valid_mask(kf), current_.data->feature_vector,
                                        current_.data->features, {}, ctx_.config.relocalization_ratio, true);
       if (static_cast<int>(pairs.size()) < ctx_.config.relocalization_min_matches) continue;
       std::vector<Vec3d> points;

@@ -1,0 +1,57 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# Self-checks of the trainer's PyTorch code (ctest runs it; exit 77 = skipped when torch is absent).
+"""The training-step lookup (`corr_lookup_train`) against the reference `corr_lookup` (grid_sample): values and
+the gradients reaching the features, over K iterations with queries inside, across and far outside the grid."""
+import os
+import sys
+
+try:
+    import torch
+except ImportError:
+    print("SKIP: python3-torch is not installed (scripts/install-deps.sh --training)")
+    sys.exit(77)
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import flowgru as fg  # noqa: E402
+
+
+def run(fast: bool, f1, f2, coords, levels: int, radius: int, iters: int):
+    f1 = f1.clone().requires_grad_(True)
+    f2 = f2.clone().requires_grad_(True)
+    pyr = fg.corr_pyramid(f1, f2, levels)
+    sinks = [{} for _ in pyr]
+    total, outs = 0.0, []
+    for k in range(iters):
+        c = coords + 0.7 * k  # every iteration a different query, as the GRU moves coords1
+        corr = fg.corr_lookup_train(pyr, c, radius, sinks) if fast else fg.corr_lookup(pyr, c, radius)
+        outs.append(corr)
+        w = torch.linspace(-1, 1, corr.numel()).reshape(corr.shape) * (k + 1)
+        total = total + (corr * w).sum() + (corr ** 2).sum() * 0.01
+    total.backward()
+    return torch.cat(outs), f1.grad, f2.grad
+
+
+def main() -> int:
+    torch.manual_seed(3)
+    n, d, h, w = 2, 8, 9, 11
+    f1, f2 = torch.randn(n, d, h, w, dtype=torch.float64), torch.randn(n, d, h, w, dtype=torch.float64)
+    coords = fg.coords_grid(n, h, w).double() + 4 * torch.randn(n, 2, h, w, dtype=torch.float64)
+    coords[0, 0, 0, 0] = 1e4  # far outside: zeros
+    coords[0, :, 1, 1] = torch.tensor([3.0, 4.0])  # integer query
+    worst = 0.0
+    for levels, radius in ((3, 3), (4, 3), (2, 1)):
+        ref = run(False, f1, f2, coords, levels, radius, 4)
+        got = run(True, f1, f2, coords, levels, radius, 4)
+        for name, a, b in zip(("lookup", "grad f1", "grad f2"), ref, got):
+            err = (a - b).abs().max().item()
+            worst = max(worst, err)
+            print(f"levels {levels} radius {radius}: {name} max abs diff {err:.2e}")
+    if worst > 1e-9:
+        print(f"FAIL: corr_lookup_train differs from corr_lookup by {worst:.2e}")
+        return 1
+    print("corr_lookup_train equals corr_lookup (values and feature gradients)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
