@@ -8,6 +8,7 @@
 #include <string>
 #include <thread>
 #include <utility>
+#include <vector>
 
 #include <catch2/catch.hpp>
 
@@ -15,7 +16,23 @@
 
 namespace flowslam::flow_test {
 
-inline std::filesystem::path model_dir() { return std::filesystem::path(FLOWSLAM_SOURCE_DIR) / "models" / "flow"; }
+/// A committed FlowGRU export: models/<dir>/<name>.safetensors and <name>_testvector.safetensors.
+struct ModelFiles {
+  std::string dir = "flow";        ///< FlowGRU-S, the default network
+  std::string name = "flowgru_s";
+  [[nodiscard]] std::filesystem::path folder() const {
+    return std::filesystem::path(FLOWSLAM_SOURCE_DIR) / "models" / dir;
+  }
+  [[nodiscard]] std::filesystem::path weights() const { return folder() / (name + ".safetensors"); }
+  [[nodiscard]] std::filesystem::path test_vector() const { return folder() / (name + "_testvector.safetensors"); }
+};
+/// Every committed export the parity tests cover: FlowGRU-S and the fine-grid variant (models/flow_fine).
+inline const std::vector<ModelFiles>& all_models() {
+  static const std::vector<ModelFiles> m{{"flow", "flowgru_s"}, {"flow_fine", "flowgru_s_fine"}};
+  return m;
+}
+
+inline std::filesystem::path model_dir() { return ModelFiles{}.folder(); }
 
 inline std::string meta(const SafeTensors& f, const std::string& key) {
   for (const auto& [k, v] : f.metadata())
@@ -25,9 +42,9 @@ inline std::string meta(const SafeTensors& f, const std::string& key) {
 
 /// The weights and the test vector of the same export. The trainer re-exports both files every 20 min (two renames),
 /// so a read that catches them between the two is retried until their `step` metadata agree.
-inline std::optional<std::pair<SafeTensors, SafeTensors>> load_model_files() {
-  const auto w = model_dir() / "flowgru_s.safetensors";
-  const auto t = model_dir() / "flowgru_s_testvector.safetensors";
+inline std::optional<std::pair<SafeTensors, SafeTensors>> load_model_files(const ModelFiles& m = {}) {
+  const auto w = m.weights();
+  const auto t = m.test_vector();
   if (!std::filesystem::exists(w) || !std::filesystem::exists(t)) return std::nullopt;
   for (int attempt = 0;; ++attempt) {
     SafeTensors weights = SafeTensors::load(w);
@@ -39,12 +56,15 @@ inline std::optional<std::pair<SafeTensors, SafeTensors>> load_model_files() {
 
 }  // namespace flowslam::flow_test
 
-/// Skips the test case with a clear message when models/flow/ lacks the FlowGRU files; else binds `var`.
-#define FLOWSLAM_REQUIRE_FLOW_MODEL(var)                                                                     \
-  auto var##_opt = ::flowslam::flow_test::load_model_files();                                                \
+/// Skips the test case with a clear message when the export `model` (a ModelFiles) is absent; else binds `var`.
+#define FLOWSLAM_REQUIRE_FLOW_MODEL_FILES(var, model)                                                        \
+  auto var##_opt = ::flowslam::flow_test::load_model_files(model);                                           \
   if (!var##_opt) {                                                                                          \
-    WARN("SKIPPED: " << ::flowslam::flow_test::model_dir().string()                                          \
-                     << " has no flowgru_s.safetensors / flowgru_s_testvector.safetensors");                 \
+    WARN("SKIPPED: " << (model).folder().string() << " has no " << (model).name << ".safetensors / "         \
+                     << (model).name << "_testvector.safetensors");                                          \
     return;                                                                                                  \
   }                                                                                                          \
   auto& var = *var##_opt
+
+/// The same for the default network (models/flow/flowgru_s).
+#define FLOWSLAM_REQUIRE_FLOW_MODEL(var) FLOWSLAM_REQUIRE_FLOW_MODEL_FILES(var, ::flowslam::flow_test::ModelFiles{})

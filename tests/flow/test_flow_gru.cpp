@@ -56,14 +56,17 @@ std::vector<std::uint8_t> gray8(const SafeTensors& vec, const std::string& name,
 }  // namespace
 
 TEST_CASE("FlowGRUNet reproduces the PyTorch test vector", "[flow][gru][parity]") {
-  FLOWSLAM_REQUIRE_FLOW_MODEL(files);
+  // FlowGRU-S (16 px cells, 3 levels) and the fine grid (8 px cells: no downsampling, 4 levels).
+  const auto model = GENERATE(from_range(flowslam::flow_test::all_models()));
+  INFO("model " << model.weights().string());
+  FLOWSLAM_REQUIRE_FLOW_MODEL_FILES(files, model);
   const SafeTensors& weights = files.first;
   const SafeTensors& vec = files.second;
   REQUIRE(meta(weights, "step") == meta(vec, "step"));
   const int iters = std::stoi(meta(vec, "iterations"));
   REQUIRE(iters >= 1);
   FlowGRUNet net(weights);
-  REQUIRE(net.config().downsample == 2);
+  REQUIRE(net.config().scale() == (model.name == "flowgru_s" ? 16 : 8));
   int w = 0, h = 0;
   const std::vector<std::uint8_t> im1 = gray8(vec, "input.image1", w, h);
   const std::vector<std::uint8_t> im2 = gray8(vec, "input.image2", w, h);

@@ -6,9 +6,10 @@ Weights: one F32 tensor per PyTorch parameter, named exactly as in FlowGRU.state
 "encoder.e1.weight" (16,1,3,3), "update.gru_q_dw.weight" (80,1,3,3)); conv weights are (Cout, Cin/groups,
 kh, kw), biases (Cout,). __metadata__ holds "config" (FlowGRUConfig JSON), "step", "format".
 
-Test vector (`<name>_testvector.safetensors`): a deterministic 256×192 gray pair (image2 = image1 sampled
+Test vector (`<name>_testvector.safetensors`): a deterministic gray pair of 16×12 grid cells — 256×192 px for S,
+128×96 for the fine grid — (image2 = image1 sampled
 at a sub-pixel shift plus a rotation, so the flow is smooth and non-trivial), run for
-TESTVECTOR_ITERS fixed iterations and once with the stop rule. Tensors (all NCHW F32):
+TESTVECTOR_ITERS fixed iterations and once with the stop rule. Tensors (all NCHW F32; shapes for S):
   input.image1, input.image2   (1,1,192,256)  raw gray 0..255 at full resolution
   input.x1, input.x2           (1,1,96,128)   prepare_input() output (box /2, 2·g/255−1)
   enc.fmap1, enc.fmap2         (1,D,12,16)    unit-norm features
@@ -34,13 +35,13 @@ import flowgru as fg  # noqa: E402
 from safetensors_io import read_safetensors, write_safetensors  # noqa: E402
 
 TESTVECTOR_ITERS = 4
-TESTVECTOR_SIZE = (192, 256)  # H, W at full resolution
+TESTVECTOR_CELLS = (12, 16)  # grid rows, columns: the pair is (12·scale) × (16·scale) px, 192×256 for S, 96×128 fine
 
 
-def testvector_images():
+def testvector_images(scale: int = 16):
     """Deterministic smooth-textured pair: image2(x) = image1(A⁻¹(x − t)), small rotation + shift."""
     rng = np.random.default_rng(20240611)
-    h, w = TESTVECTOR_SIZE
+    h, w = TESTVECTOR_CELLS[0] * scale, TESTVECTOR_CELLS[1] * scale
     big = np.zeros((h + 64, w + 64), np.float64)
     for octave in (4, 8, 16, 32):  # sum of bilinearly upsampled noise octaves
         gh, gw = (h + 64) // octave + 2, (w + 64) // octave + 2
@@ -86,7 +87,7 @@ def export(model, out_dir: str, step: int, extra_meta: dict | None = None) -> tu
     write_safetensors(wpath, weights_dict(model), meta)
 
     model.eval()
-    im1, im2 = testvector_images()
+    im1, im2 = testvector_images(cfg.scale)
     with torch.no_grad():
         g1 = torch.from_numpy(im1)[None, None]
         g2 = torch.from_numpy(im2)[None, None]
