@@ -139,7 +139,8 @@ void BM_FlowGRU_Encode(benchmark::State& state) {
     n.prepare(view_of(fr.b), fb);
     benchmark::DoNotOptimize(fb.fmap.data());
   }
-  set_gflops(state, n.flops(640, 480, 0) - 2.0 * 1200.0 * 1200.0 * n.config().feat_dim);
+  const double cells = (640.0 / n.config().scale()) * (480.0 / n.config().scale());  // 1200 for S, 4800 fine
+  set_gflops(state, n.flops(640, 480, 0) - 2.0 * cells * cells * n.config().feat_dim);  // the encoder alone
 }
 void BM_FlowGRU_EstimateOnly(benchmark::State& state) {
   const int iters = static_cast<int>(state.range(0));
