@@ -161,7 +161,8 @@ void finish_sparsification(KResult& r) {
   p.shrink_to_fit();
 }
 
-void draw_sparsification(const std::vector<KResult>& results, const fs::path& out) {
+void draw_sparsification(const std::vector<KResult>& results, const std::string& network, const std::string& sequence_name,
+                         const fs::path& out) {
   const int W = 900, H = 560, L = 90, R = 30, T = 50, B = 70;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   const double ymin = std::log10(0.3), ymax = std::log10(300.0);
@@ -183,7 +184,7 @@ void draw_sparsification(const std::vector<KResult>& results, const fs::path& ou
   }
   cv::rectangle(img, {L, T}, {W - R, H - B}, cv::Scalar(0, 0, 0), 1);
   cv::line(img, {px(25), T}, {px(25), H - B}, cv::Scalar(150, 150, 150), 1, cv::LINE_4);
-  cv::putText(img, "FlowGRU-S sparsification, TartanAir hospital P000 (eval only): EPE of the x% most confident pixels",
+  cv::putText(img, network + " sparsification, " + sequence_name + " (eval only): EPE of the x% most confident pixels",
               {L - 40, 30}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   cv::putText(img, "x = % of valid pixels kept, most confident first (c_x * c_y)", {L + 170, H - 25}, cv::FONT_HERSHEY_SIMPLEX,
               0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
@@ -340,7 +341,11 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
     js << "]}" << (q + 1 < results.size() ? "," : "") << "\n";
   }
   js << "    }\n  }\n}\n";
-  if (!sparsification.empty()) draw_sparsification(results, sparsification);
+  if (!sparsification.empty()) {
+    fs::path folder = fs::absolute(dir).lexically_normal();
+    if (folder.filename().empty()) folder = folder.parent_path();  // "…/seq/" → "seq"
+    draw_sparsification(results, net.config().name, folder.filename().string(), sparsification);
+  }
   return 0;
 }
 
