@@ -138,7 +138,7 @@ class CorrPyramid {
   /// Hand-written rather than a per-sample 4-tap gather (the profile's hot spot: 1/3 of a FlowGRU iteration): the
   /// (2r+2)² integer taps are read once into a patch, then interpolated separably — along x into (2r+2) × (2r+1)
   /// rows, then along y — 2 multiply-adds per output instead of 4 bounds-checked reads and 4 products. Equal to
-  /// grid_sample's nw/ne/sw/se sum up to float rounding (≤ 1e-6 relative).
+  /// grid_sample's nw/ne/sw/se sum up to float rounding (test_nn: within 1e-5 of a double brute force).
   static void sample_window(const S* c, Index h, Index w, S x, S y, int r, S* out, Index out_stride) {
     const Index side = 2 * r + 1;
     // Queries so far outside that every tap misses (or NaN) give zeros; clamping first keeps floor() in range.
