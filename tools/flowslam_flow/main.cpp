@@ -184,7 +184,7 @@ void draw_sparsification(const std::vector<KResult>& results, const std::string&
   }
   cv::rectangle(img, {L, T}, {W - R, H - B}, cv::Scalar(0, 0, 0), 1);
   cv::line(img, {px(25), T}, {px(25), H - B}, cv::Scalar(150, 150, 150), 1, cv::LINE_4);
-  cv::putText(img, network + " sparsification, " + sequence_name + " (eval only): EPE of the x% most confident pixels",
+  cv::putText(img, network + " on " + sequence_name + ": EPE of the x% most confident pixels",
               {L - 40, 30}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   cv::putText(img, "x = % of valid pixels kept, most confident first (c_x * c_y)", {L + 170, H - 25}, cv::FONT_HERSHEY_SIMPLEX,
               0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
