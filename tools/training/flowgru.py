@@ -175,8 +175,10 @@ def corr_pyramid(f1, f2, levels: int):
     return pyr
 
 
-def corr_lookup(pyr, coords1, radius: int):
-    """Bilinear radius-r lookup (zero outside) → (N, L·(2r+1)², h, w), channels level/x-offset/y-offset-major."""
+def corr_lookup(pyr, coords1, radius: int, sinks: list | None = None):
+    """Bilinear radius-r lookup (zero outside) → (N, L·(2r+1)², h, w), channels level/x-offset/y-offset-major.
+    With `sinks` (one dict per level, shared by all lookups of a training step) each level is sampled by
+    _WindowLookup instead of grid_sample: the same values, a much cheaper backward, no gradient to coords1."""
     n, _, h, w = coords1.shape
     k = 2 * radius + 1
     d = torch.arange(-radius, radius + 1, dtype=coords1.dtype, device=coords1.device)
@@ -188,6 +190,9 @@ def corr_lookup(pyr, coords1, radius: int):
     for lvl, vol in enumerate(pyr):
         h2, w2 = vol.shape[2:]
         q = (c + 0.5) / (2 ** lvl) - 0.5
+        if sinks is not None:
+            out.append(_WindowLookup.apply(vol, q.reshape(-1, 2), radius, sinks[lvl]).reshape(n, h, w, k * k))
+            continue
         x = q[..., 0] + dx  # (B, k, k)
         y = q[..., 1] + dy
         # align_corners=False: unnormalised = ((g + 1)·size − 1)/2 = pixel index exactly, for any size ≥ 1.
@@ -198,7 +203,8 @@ def corr_lookup(pyr, coords1, radius: int):
 
 
 class _WindowLookup(torch.autograd.Function):
-    """One pyramid level of `corr_lookup` for training: the same values (to float rounding), a much cheaper backward.
+    """One pyramid level of `corr_lookup(..., sinks)` for training: grid_sample's values (to float rounding), a much
+    cheaper backward.
 
     grid_sample's backward allocates and zero-fills a volume-sized gradient for each of the K·L lookups of a
     training step, and autograd then adds those K gradients per level: at the fine grid (a 1728² volume per pair at
@@ -251,17 +257,6 @@ class _WindowLookup(torch.autograd.Function):
         return acc.view(ctx.shape), None, None, None
 
 
-def corr_lookup_train(pyr, coords1, radius: int, sinks: list):
-    """`corr_lookup` for training steps (see _WindowLookup); `sinks` holds one dict per level for the whole step."""
-    n, _, h, w = coords1.shape
-    c = coords1.detach().permute(0, 2, 3, 1).reshape(n * h * w, 2)
-    out = []
-    for lvl, vol in enumerate(pyr):
-        q = (c + 0.5) / (2 ** lvl) - 0.5
-        out.append(_WindowLookup.apply(vol, q, radius, sinks[lvl]).reshape(n, h, w, -1))
-    return torch.cat(out, -1).permute(0, 3, 1, 2).contiguous()
-
-
 def upsample(x, factor: int):
     """Bilinear upsampling by an integer factor, align_corners=False (edge-clamped); no value scaling."""
     return F.interpolate(x, scale_factor=factor, mode="bilinear", align_corners=False)
@@ -286,7 +281,7 @@ class FlowGRU(nn.Module):
         self.cfg = cfg
         self.encoder = Encoder(cfg)
         self.update = UpdateBlock(cfg)
-        self.fast_lookup = True  #: training steps use corr_lookup_train (same values, cheaper backward)
+        self.fast_lookup = True  #: training steps use corr_lookup's _WindowLookup path (same values, cheaper backward)
 
     def forward(self, x1, x2, iters: int = 6, stop_rule: bool = False, trace: dict | None = None):
         """x1, x2: prepared inputs (N,1,H,W) (see prepare_input). Returns a list with one entry per
@@ -303,10 +298,10 @@ class FlowGRU(nn.Module):
         preds = []
         n_iter = MAX_ITERS if stop_rule else iters
         fast = self.fast_lookup and torch.is_grad_enabled() and trace is None
-        sinks = [{} for _ in pyr]
+        sinks = [{} for _ in pyr]  # the gradient buffers of this step's lookups (fast path only)
         for it in range(n_iter):
             coords1 = coords1.detach()  # RAFT: no gradient through the sampling positions
-            corr = corr_lookup_train(pyr, coords1, cfg.radius, sinks) if fast else corr_lookup(pyr, coords1, cfg.radius)
+            corr = corr_lookup(pyr, coords1, cfg.radius, sinks if fast else None)
             flow = coords1 - coords0
             h, delta, log_b = self.update(h, inp, corr, flow)
             coords1 = coords1 + delta

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # Self-checks of the trainer's PyTorch code (ctest runs it; exit 77 = skipped when torch is absent).
-"""The training-step lookup (`corr_lookup_train`) against the reference `corr_lookup` (grid_sample): values and
+"""The training-step lookup (`corr_lookup(..., sinks)`) against the reference grid_sample path: values and
 the gradients reaching the features, over K iterations with queries inside, across and far outside the grid."""
 import os
 import sys
@@ -23,7 +23,7 @@ def run(fast: bool, f1, f2, coords, levels: int, radius: int, iters: int):
     total, outs = 0.0, []
     for k in range(iters):
         c = coords + 0.7 * k  # every iteration a different query, as the GRU moves coords1
-        corr = fg.corr_lookup_train(pyr, c, radius, sinks) if fast else fg.corr_lookup(pyr, c, radius)
+        corr = fg.corr_lookup(pyr, c, radius, sinks if fast else None)
         outs.append(corr)
         w = torch.linspace(-1, 1, corr.numel()).reshape(corr.shape) * (k + 1)
         total = total + (corr * w).sum() + (corr ** 2).sum() * 0.01
@@ -47,9 +47,9 @@ def main() -> int:
             worst = max(worst, err)
             print(f"levels {levels} radius {radius}: {name} max abs diff {err:.2e}")
     if worst > 1e-9:
-        print(f"FAIL: corr_lookup_train differs from corr_lookup by {worst:.2e}")
+        print(f"FAIL: the training lookup differs from grid_sample by {worst:.2e}")
         return 1
-    print("corr_lookup_train equals corr_lookup (values and feature gradients)")
+    print("the training lookup equals grid_sample's (values and feature gradients)")
     return 0
 
 
