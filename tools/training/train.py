@@ -285,7 +285,7 @@ def save_state(path, model, opt, step, next_chunk, wall, args):
 def warm_start(model, st) -> str:
     """Copies the tensors of checkpoint `st` into `model`: equal shapes whole; where only the input-channel
     dimension (dim 1) grew (e.g. the motion encoder's correlation input with one more pyramid level), the old
-    channels are copied and the new ones start at zero, so the warm-started network computes what the old did."""
+    channels are copied and the new ones start at zero (they contribute nothing until trained)."""
     src = st["model"] if "model" in st else st
     own = model.state_dict()
     copied, padded = 0, []
@@ -322,8 +322,9 @@ def main():
     ap.add_argument("--log", default=None, help="CSV log (default OUT_DIR/train_log.csv)")
     ap.add_argument("--steps", type=int, default=60000, help="schedule length (cosine decay end)")
     ap.add_argument("--init-from", default=None,
-                    help="warm start (only when --state does not exist yet): a checkpoint or exported state of another "
-                         "config; tensors of equal shape are copied, a larger input dimension is zero-padded")
+                    help="warm start (only when --state does not exist yet): a trainer checkpoint (train_state.pt) or a "
+                         "saved state_dict of another config; tensors of equal shape are copied, a larger input "
+                         "dimension is zero-padded")
     ap.add_argument("--stop-at", type=int, default=None, help="exit after this global step (smoke runs)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--iters", type=int, default=6, help="fixed K during training")
