@@ -45,6 +45,12 @@ const std::vector<ConvCase> kCases = {
     {"multi-tile 3x3", 16, 8, 3, 3, 40, 50, 1, 1, 1, 1, true},
     {"multi-tile 1x1", 8, 6, 1, 1, 64, 70, 1, 0, 1, 1, true},
     {"1-pixel input", 3, 4, 3, 3, 1, 1, 1, 1, 1, 1, true},
+    // Few outputs (O·kh·kw ≤ 64): one GEMM for every tap's plane, then shifted sums; several column tiles.
+    {"few outputs 3x3, multi-tile", 12, 4, 3, 3, 45, 50, 1, 1, 1, 1, true},
+    {"few outputs 5x3 dilation 2", 3, 2, 5, 3, 9, 11, 1, 1, 2, 1, true},
+    // Depthwise stride 1 in blocks of 4 rows × 16 columns: sizes that fill neither.
+    {"depthwise 3x3, 7 rows × 37 columns", 3, 3, 3, 3, 7, 37, 1, 1, 1, 3, true},
+    {"depthwise 3x3 valid, 2 rows", 2, 4, 3, 3, 4, 18, 1, 0, 1, 2, false},
 };
 
 template <class S>
@@ -88,10 +94,11 @@ TEMPLATE_TEST_CASE("conv2d fuses its activation after the bias", "[nn][conv]", f
   Workspace<S> ws;
   const ConvCase k{"3x3", 4, 5, 3, 3, 6, 7, 1, 1, 1, 1, true};
   for (const Activation act : {Activation::kRelu, Activation::kTanh, Activation::kSigmoid}) {
-    for (const int groups : {1, 4}) {  // GEMM path and depthwise path
+    // (groups, outputs): shifted-GEMM path (5·9 ≤ 64 rows), im2col path (8·9 > 64), depthwise path
+    for (const auto& [groups, outputs] : {std::pair<int, Index>{1, 5}, {1, 8}, {4, 4}}) {
       ConvCase kk = k;
       kk.groups = groups;
-      kk.o = groups == 4 ? 4 : 5;
+      kk.o = outputs;
       std::mt19937 rng_a(3);
       std::mt19937 rng_b(3);
       const Conv2d<S> plain = random_conv<S>(kk, rng_a);
@@ -114,7 +121,8 @@ TEST_CASE("conv2d results are bit-identical for any thread count", "[nn][conv][t
   for (const ConvCase& k : {ConvCase{"3x3 multi-tile", 32, 32, 3, 3, 60, 80, 1, 1, 1, 1, true},
                             ConvCase{"7x7/2", 3, 32, 7, 7, 96, 128, 2, 3, 1, 1, true},
                             ConvCase{"1x1", 64, 48, 1, 1, 48, 64, 1, 0, 1, 1, true},
-                            ConvCase{"depthwise", 16, 16, 3, 3, 40, 40, 1, 1, 1, 16, true}}) {
+                            ConvCase{"depthwise", 16, 16, 3, 3, 40, 40, 1, 1, 1, 16, true},
+                            ConvCase{"few outputs", 32, 4, 3, 3, 60, 80, 1, 1, 1, 1, true}}) {
     INFO(k.name);
     const Conv2d<float> conv = random_conv<float>(k, rng);
     Tensor3<float> in(k.c, k.h, k.w);
@@ -148,6 +156,26 @@ TEST_CASE("conv2d reuses its workspace and output once warmed up", "[nn][conv]")
   for (int i = 0; i < 3; ++i) conv.forward(cview(in), out, ws);
   CHECK(ws.allocations() == after_first);
   CHECK(out.data() == data);
+}
+
+TEMPLATE_TEST_CASE("Conv2d::forward_pixel_major equals forward on the transposed input", "[nn][conv]", float, double) {
+  using S = TestType;
+  std::mt19937 rng(13);
+  Workspace<S> ws;
+  const ConvCase k{"1x1", 147, 32, 1, 1, 50, 60, 1, 0, 1, 1, true};  // 3000 pixels: two column tiles
+  const Conv2d<S> conv = random_conv<S>(k, rng, Activation::kRelu);
+  Tensor3<S> in(k.c, k.h, k.w);
+  fill_uniform(in, rng);
+  const Index n = k.h * k.w;
+  Tensor2<S> rows(n, k.c);  // pixel-major
+  for (Index c = 0; c < k.c; ++c)
+    for (Index p = 0; p < n; ++p) rows(p, c) = in.data()[c * n + p];
+  Tensor3<S> ref, out(k.o, k.h, k.w);
+  conv.forward(cview(in), ref, ws);
+  conv.forward_pixel_major(rows.data(), n, out.data(), ws);
+  CHECK(max_rel_diff(out, to_map(ref)) < kRelTol<S>);
+  const Conv2d<S> three = random_conv<S>(ConvCase{"3x3", 4, 4, 3, 3, 5, 5, 1, 1, 1, 1, true}, rng);
+  CHECK_THROWS_WITH(three.forward_pixel_major(rows.data(), 25, out.data(), ws), Catch::Contains("only 1×1"));
 }
 
 TEST_CASE("conv2d rejects inconsistent shapes and options", "[nn][conv]") {

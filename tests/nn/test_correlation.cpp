@@ -118,6 +118,52 @@ TEMPLATE_TEST_CASE("CorrPyramid::lookup equals brute-force bilinear window sampl
   CHECK_THROWS_WITH(corr.lookup(cview(wrong), r, out), Catch::Contains("must be (2, 6, 7)"));
 }
 
+TEMPLATE_TEST_CASE("CorrPyramid::lookup_rows holds lookup's samples per pixel, dy-major", "[nn][corr]", float, double) {
+  using S = TestType;
+  std::mt19937 rng(53);
+  const Index d = 8, h1 = 9, w1 = 31, h2 = 12, w2 = 16;  // 279 source pixels: two tasks of the pool
+  const int levels = 3;
+  // 1–4: the compile-time-radius kernel; 5: the run-time patch kernel; 8: the plain gather.
+  const int r = GENERATE(1, 3, 4, 5, 8);
+  const auto alignment = GENERATE(CorrLookupAlignment::kRaft, CorrLookupAlignment::kPixelCentre);
+  Tensor3<S> f1(d, h1, w1), f2(d, h2, w2);
+  fill_uniform(f1, rng);
+  fill_uniform(f2, rng);
+  Workspace<S> ws;
+  CorrPyramid<S> corr;
+  corr.build(cview(f1), cview(f2), levels, CorrPyramid<S>::kDroidScale, ws);
+  const Index n1 = h1 * w1;
+  Tensor3<S> coords(2, h1, w1);
+  std::uniform_real_distribution<double> ux(-6.0, w2 + 6.0), uy(-6.0, h2 + 6.0);
+  for (Index p = 0; p < n1; ++p) {
+    coords.data()[p] = static_cast<S>(ux(rng));
+    coords.data()[n1 + p] = static_cast<S>(uy(rng));
+  }
+  coords.data()[5] = S(7);  // a window wholly inside the map at every level
+  coords.data()[n1 + 5] = S(6);
+  coords.data()[1] = S(-1e30);
+  coords.data()[2] = std::numeric_limits<S>::quiet_NaN();
+  Tensor3<S> planes;
+  Tensor2<S> rows;
+  ThreadPool pool(2);
+  corr.lookup(cview(coords), r, planes, nullptr, alignment);
+  corr.lookup_rows(cview(coords), r, rows, &pool, alignment);
+  const Index side = 2 * r + 1;
+  const Index channels = levels * side * side;
+  REQUIRE(rows.dimension(0) == n1);
+  REQUIRE(rows.dimension(1) == channels);
+  double worst = 0;
+  for (Index p = 0; p < n1; ++p)
+    for (Index l = 0; l < levels; ++l)
+      for (Index i = 0; i < side; ++i)    // dx + r
+        for (Index j = 0; j < side; ++j)  // dy + r
+          worst = std::max(worst, std::abs(static_cast<double>(rows(p, (l * side + j) * side + i)) -
+                                           static_cast<double>(planes((l * side + i) * side + j, p / w1, p % w1))));
+  CHECK(worst < (std::is_same_v<S, float> ? 1e-6 : 1e-14));
+  Tensor3<S> wrong(2, h1, w1 + 1);
+  CHECK_THROWS_WITH(corr.lookup_rows(cview(wrong), r, rows), Catch::Contains("must be (2, 9, 31)"));
+}
+
 TEST_CASE("CorrPyramid::lookup channels are x-offset-major and coords are (x, y) pixel centres", "[nn][corr]") {
   // One-hot features: target pixel t has feature e_t, so C⁰[p, ·] peaks only at the pixel f1[:, p] points to.
   const Index h2 = 5, w2 = 6, d = h2 * w2;

@@ -77,23 +77,28 @@ inline std::vector<UpsampleTap> upsample_taps(Index in, Index factor) {
   }
   return taps;
 }
-/// dst (H × W) = value_scale · bilinear upsampling of src (h × w) with precomputed taps.
-inline void upsample_plane(const float* src, Index w, const std::vector<UpsampleTap>& tx,
-                           const std::vector<UpsampleTap>& ty, float value_scale, float* dst) {
+/// dst (H × W) = value_scale · bilinear upsampling of src (h × w) with precomputed taps. Separable: each source row
+/// is interpolated along x once into `rows` (h × W scratch), then every output row blends two of those rows — a
+/// vectorised pass; the per-pixel four-tap form recomputed each source row's x-interpolation for all 8·ds output
+/// rows that use it.
+inline void upsample_plane(const float* src, Index h, Index w, const std::vector<UpsampleTap>& tx,
+                           const std::vector<UpsampleTap>& ty, float value_scale, std::vector<float>& rows, float* dst) {
   const auto W = static_cast<Index>(tx.size());
-  for (std::size_t oy = 0; oy < ty.size(); ++oy) {
-    const UpsampleTap& t = ty[oy];
-    const float* r0 = src + t.i0 * w;
-    const float* r1 = src + t.i1 * w;
-    const float wy1 = t.w1;
-    const float wy0 = 1.0f - wy1;
-    float* d = dst + static_cast<Index>(oy) * W;
+  rows.resize(static_cast<std::size_t>(h * W));
+  for (Index y = 0; y < h; ++y) {
+    const float* r = src + y * w;
+    float* out = rows.data() + y * W;
     for (Index ox = 0; ox < W; ++ox) {
       const UpsampleTap& s = tx[static_cast<std::size_t>(ox)];
-      const float wx1 = s.w1;
-      const float wx0 = 1.0f - wx1;
-      d[ox] = value_scale * (wy0 * (wx0 * r0[s.i0] + wx1 * r0[s.i1]) + wy1 * (wx0 * r1[s.i0] + wx1 * r1[s.i1]));
+      out[ox] = (1.0f - s.w1) * r[s.i0] + s.w1 * r[s.i1];
     }
+  }
+  using Row = Eigen::Map<const Eigen::ArrayXf>;
+  for (std::size_t oy = 0; oy < ty.size(); ++oy) {
+    const UpsampleTap& t = ty[oy];
+    const Row r0(rows.data() + t.i0 * W, W);
+    const Row r1(rows.data() + t.i1 * W, W);
+    Eigen::Map<Eigen::ArrayXf>(dst + static_cast<Index>(oy) * W, W) = value_scale * ((1.0f - t.w1) * r0 + t.w1 * r1);
   }
 }
 }  // namespace detail
@@ -243,8 +248,9 @@ class FlowGRUNet {
     const std::size_t plane = out.plane();
     const auto s = static_cast<float>(cfg_.scale());
     for (Index c = 0; c < 2; ++c) {
-      detail::upsample_plane(flow_grid_.data() + c * gh * gw, gw, taps_x_, taps_y_, s, out.flow.data() + c * plane);
-      detail::upsample_plane(log_b_grid_.data() + c * gh * gw, gw, taps_x_, taps_y_, 1.0f,
+      detail::upsample_plane(flow_grid_.data() + c * gh * gw, gh, gw, taps_x_, taps_y_, s, upsample_rows_,
+                             out.flow.data() + c * plane);
+      detail::upsample_plane(log_b_grid_.data() + c * gh * gw, gh, gw, taps_x_, taps_y_, 1.0f, upsample_rows_,
                              out.confidence.data() + c * plane);
     }
     Eigen::Map<Eigen::ArrayXf> c(out.confidence.data(), static_cast<Index>(2 * plane));
@@ -348,7 +354,18 @@ class FlowGRUNet {
     chead_ = Conv2d<float>::load(f, "encoder.chead", {c.hidden_dim + c.context_dim, w3, 1, 1}, pw);
     const Index hx = c.hidden_dim + c.context_dim + c.motion_dim;
     Conv2dOptions relu{.activation = Activation::kRelu};
-    menc_corr_ = Conv2d<float>::load(f, "update.menc_corr", {c.corr_enc, c.corr_channels(), 1, 1}, relu);
+    {  // the lookup is read pixel-major and dy-major (CorrPyramid::lookup_rows): permute the input channels to match
+      const Conv2d<float> m = Conv2d<float>::load(f, "update.menc_corr", {c.corr_enc, c.corr_channels(), 1, 1}, relu);
+      const Index side = 2 * c.radius + 1;
+      const Index win = side * side;
+      Tensor4<float> w(c.corr_enc, c.corr_channels(), 1, 1);
+      for (Index o = 0; o < c.corr_enc; ++o)
+        for (Index l = 0; l < c.levels; ++l)
+          for (Index i = 0; i < side; ++i)    // dx + r
+            for (Index j = 0; j < side; ++j)  // dy + r
+              w(o, l * win + j * side + i, 0, 0) = m.weight()(o, l * win + i * side + j, 0, 0);
+      menc_corr_ = Conv2d<float>(std::move(w), m.bias(), relu);
+    }
     menc_flow_ = Conv2d<float>::load(f, "update.menc_flow", {c.flow_enc, 2, 3, 3},
                                      Conv2dOptions{.stride = 1, .padding = 1, .activation = Activation::kRelu});
     menc_out_ = Conv2d<float>::load(f, "update.menc_out", {c.motion_dim - 2, c.corr_enc + c.flow_enc, 1, 1}, relu);
@@ -408,8 +425,8 @@ class FlowGRUNet {
     iterations_ = 0;
     const double scale = static_cast<double>(c.scale());
     for (int it = 0; it < options_.max_iterations; ++it) {
-      pyramid_.lookup(cview(coords1_), c.radius, corr_, ws_.pool(), CorrLookupAlignment::kPixelCentre);
-      menc_corr_.forward_raw(corr_.data(), gh, gw, cf_.data(), ws_);
+      pyramid_.lookup_rows(cview(coords1_), c.radius, corr_rows_, ws_.pool(), CorrLookupAlignment::kPixelCentre);
+      menc_corr_.forward_pixel_major(corr_rows_.data(), n, cf_.data(), ws_);
       menc_flow_.forward_raw(flow, gh, gw, cf_.data() + c.corr_enc * n, ws_);
       menc_out_.forward_raw(cf_.data(), gh, gw, hx + (hd + c.context_dim) * n, ws_);
       gru_zr_.forward_raw(hx, gh, gw, zr_.data(), ws_);
@@ -458,8 +475,10 @@ class FlowGRUNet {
   std::vector<float> norm_;
   // pair buffers
   CorrPyramid<float> pyramid_;
-  Tensor3<float> corr_, hx_, rhx_, dq_, cf_, zr_, q_, h1_, out4_, coords1_, flow_grid_, log_b_grid_;
+  Tensor2<float> corr_rows_;  // (cells, levels · (2r+1)²), CorrPyramid::lookup_rows
+  Tensor3<float> hx_, rhx_, dq_, cf_, zr_, q_, h1_, out4_, coords1_, flow_grid_, log_b_grid_;
   std::vector<detail::UpsampleTap> taps_x_, taps_y_;
+  std::vector<float> upsample_rows_;
   std::vector<double> revisions_;
   int iterations_ = 0;
 };

@@ -102,15 +102,60 @@ class CorrPyramid {
   /// `alignment` selects the query position on the pooled levels (level 0 is the same for both).
   void lookup(ConstTensorView3<S> coords, int radius, Tensor3<S>& out, ThreadPool* pool = nullptr,
               CorrLookupAlignment alignment = CorrLookupAlignment::kRaft) const {
+    check_lookup(coords, radius);
+    const Index n1 = h1_ * w1_;
+    const Index side = 2 * radius + 1;
+    ensure_shape(out, lookup_channels(radius), h1_, w1_);
+    for_each_window(coords, alignment, pool, [&](Index p, int l, const S* c, Index h, Index w, S x, S y) {
+      sample_window(c, h, w, x, y, radius, out.data() + (static_cast<Index>(l) * side * side) * n1 + p, side * n1, n1);
+    });
+  }
+
+  /// The same samples as `lookup`, one row per source pixel: out (H1·W1, L·(2r+1)²), pixel p's sample of level ℓ
+  /// at offset (dx, dy) in column ℓ·(2r+1)² + (dy + r)·(2r+1) + (dx + r) — dy-major, the transpose of `lookup`'s
+  /// channel order. Each window is one contiguous run, computed row by row in registers for radius ≤ 4: the layout
+  /// FlowGRUNet's 1×1 motion-encoder convolution reads (its weights permuted to match). Scattering every sample to
+  /// its own channel plane, `lookup`'s layout, made the lookup FlowGRU-S's slowest step.
+  void lookup_rows(ConstTensorView3<S> coords, int radius, Tensor2<S>& out, ThreadPool* pool = nullptr,
+                   CorrLookupAlignment alignment = CorrLookupAlignment::kRaft) const {
+    check_lookup(coords, radius);
+    const Index n1 = h1_ * w1_;
+    const Index side = 2 * radius + 1;
+    const Index channels = lookup_channels(radius);
+    if (out.dimension(0) != n1 || out.dimension(1) != channels) out.resize(n1, channels);
+    const auto run = [&]<int R>() {
+      for_each_window(coords, alignment, pool, [&](Index p, int l, const S* c, Index h, Index w, S x, S y) {
+        S* dst = out.data() + p * channels + static_cast<Index>(l) * side * side;
+        if constexpr (R > 0) {
+          sample_window_rows<R>(c, h, w, x, y, dst);
+        } else {
+          sample_window(c, h, w, x, y, radius, dst, 1, side);
+        }
+      });
+    };
+    switch (radius) {
+      case 1: run.template operator()<1>(); break;
+      case 2: run.template operator()<2>(); break;
+      case 3: run.template operator()<3>(); break;
+      case 4: run.template operator()<4>(); break;
+      default: run.template operator()<0>(); break;
+    }
+  }
+
+ private:
+  void check_lookup(ConstTensorView3<S> coords, int radius) const {
     if (levels_.empty()) throw Error("CorrPyramid::lookup before build");
     if (coords.dimension(0) != 2 || coords.dimension(1) != h1_ || coords.dimension(2) != w1_)
       throw Error("CorrPyramid::lookup: coords " + shape_string(coords) + " must be (2, " + std::to_string(h1_) + ", " +
                   std::to_string(w1_) + ")");
     if (radius < 0) throw Error("CorrPyramid::lookup: negative radius");
+  }
+
+  /// Calls f(p, ℓ, target map of p at level ℓ, its h, w, query x, y) for every source pixel and level; tasks are
+  /// blocks of source pixels.
+  template <class F>
+  void for_each_window(ConstTensorView3<S> coords, CorrLookupAlignment alignment, ThreadPool* pool, F&& f) const {
     const Index n1 = h1_ * w1_;
-    const Index side = 2 * radius + 1;
-    const Index win = side * side;
-    ensure_shape(out, lookup_channels(radius), h1_, w1_);
     constexpr Index kPixelsPerTask = 256;
     parallel_for(pool, (n1 + kPixelsPerTask - 1) / kPixelsPerTask, [&](std::int64_t t, int) {
       const Index p1 = std::min(n1, (t + 1) * kPixelsPerTask);
@@ -124,29 +169,31 @@ class CorrPyramid {
             qx = (coords.data()[p] + S(0.5)) * inv - S(0.5);
             qy = (coords.data()[n1 + p] + S(0.5)) * inv - S(0.5);
           }
-          sample_window(lv.data() + p * lv.dimension(1) * lv.dimension(2), lv.dimension(1), lv.dimension(2), qx, qy,
-                        radius, out.data() + (static_cast<Index>(l) * win) * n1 + p, n1);
+          f(p, l, lv.data() + p * lv.dimension(1) * lv.dimension(2), lv.dimension(1), lv.dimension(2), qx, qy);
         }
       }
     });
   }
 
- private:
-  /// The (2r+1)² bilinear samples of one target map `c` (h × w) around (x, y), written with stride `out_stride`
-  /// in x-offset-major order, taps outside the map counting 0 (grid_sample's zero padding).
+  /// Whether the window around (x, y) misses the map entirely (or x, y is NaN); clamping out such queries first
+  /// keeps floor() in range.
+  static bool window_outside(Index h, Index w, S x, S y, int r) {
+    const S lo = static_cast<S>(-(r + 2));
+    return !(x > lo && x < static_cast<S>(w + r + 1) && y > lo && y < static_cast<S>(h + r + 1));
+  }
+
+  /// The (2r+1)² bilinear samples of one target map `c` (h × w) around (x, y); the sample at offset (dx, dy) goes to
+  /// out[(dx + r)·stride_dx + (dy + r)·stride_dy]; taps outside the map count 0 (grid_sample's zero padding).
   ///
   /// Hand-written rather than a per-sample 4-tap gather (the profile's hot spot: 1/3 of a FlowGRU iteration): the
   /// (2r+2)² integer taps are read once into a patch, then interpolated separably — along x into (2r+2) × (2r+1)
   /// rows, then along y — 2 multiply-adds per output instead of 4 bounds-checked reads and 4 products. Equal to
   /// grid_sample's nw/ne/sw/se sum up to float rounding (test_nn: within 1e-5 of a double brute force).
-  static void sample_window(const S* c, Index h, Index w, S x, S y, int r, S* out, Index out_stride) {
+  static void sample_window(const S* c, Index h, Index w, S x, S y, int r, S* out, Index stride_dx, Index stride_dy) {
     const Index side = 2 * r + 1;
-    // Queries so far outside that every tap misses (or NaN) give zeros; clamping first keeps floor() in range.
-    const S lim_x = static_cast<S>(w + r + 1);
-    const S lim_y = static_cast<S>(h + r + 1);
-    const S lo = static_cast<S>(-(r + 2));
-    if (!(x > lo && x < lim_x && y > lo && y < lim_y)) {
-      for (Index k = 0; k < side * side; ++k) out[k * out_stride] = S(0);
+    if (window_outside(h, w, x, y, r)) {
+      for (Index i = 0; i < side; ++i)
+        for (Index j = 0; j < side; ++j) out[i * stride_dx + j * stride_dy] = S(0);
       return;
     }
     const S fx0 = std::floor(x);
@@ -160,7 +207,7 @@ class CorrPyramid {
       const auto at = [&](Index yy, Index xx) { return (yy >= 0 && yy < h && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0); };
       for (Index i = 0; i < side; ++i)
         for (Index j = 0; j < side; ++j)
-          out[(i * side + j) * out_stride] =
+          out[i * stride_dx + j * stride_dy] =
               (S(1) - ay) * ((S(1) - ax) * at(py0 + j, px0 + i) + ax * at(py0 + j, px0 + i + 1)) +
               ay * ((S(1) - ax) * at(py0 + j + 1, px0 + i) + ax * at(py0 + j + 1, px0 + i + 1));
       return;
@@ -168,22 +215,62 @@ class CorrPyramid {
     S rows[kMaxPatchSide * kMaxPatchSide];  // rows[jj·side + i]: patch row jj interpolated along x at column i
     const bool inside = px0 >= 0 && py0 >= 0 && px0 + ps <= w && py0 + ps <= h;
     for (Index jj = 0; jj < ps; ++jj) {
-      const Index yy = py0 + jj;
       S patch_row[kMaxPatchSide];
       if (inside) {
-        std::copy(c + yy * w + px0, c + yy * w + px0 + ps, patch_row);
+        std::copy(c + (py0 + jj) * w + px0, c + (py0 + jj) * w + px0 + ps, patch_row);
       } else {
-        const bool row_in = yy >= 0 && yy < h;
-        for (Index i = 0; i < ps; ++i) {
-          const Index xx = px0 + i;
-          patch_row[i] = (row_in && xx >= 0 && xx < w) ? c[yy * w + xx] : S(0);
-        }
+        read_patch_row(c, h, w, px0, py0 + jj, ps, patch_row);
       }
       for (Index i = 0; i < side; ++i) rows[jj * side + i] = (S(1) - ax) * patch_row[i] + ax * patch_row[i + 1];
     }
     for (Index i = 0; i < side; ++i)    // dx = i − r
       for (Index j = 0; j < side; ++j)  // dy = j − r
-        out[(i * side + j) * out_stride] = (S(1) - ay) * rows[j * side + i] + ay * rows[(j + 1) * side + i];
+        out[i * stride_dx + j * stride_dy] = (S(1) - ay) * rows[j * side + i] + ay * rows[(j + 1) * side + i];
+  }
+
+  /// `sample_window` for a compile-time radius R, written dy-major and contiguous (out[(dy + R)·(2R+1) + dx + R]):
+  /// every loop has a fixed trip count, so the compiler keeps the patch in registers and vectorises along x.
+  template <int R>
+  static void sample_window_rows(const S* c, Index h, Index w, S x, S y, S* out) {
+    constexpr Index side = 2 * R + 1;
+    constexpr Index ps = side + 1;
+    if (window_outside(h, w, x, y, R)) {
+      std::fill(out, out + side * side, S(0));
+      return;
+    }
+    const S fx0 = std::floor(x);
+    const S fy0 = std::floor(y);
+    const S ax = x - fx0;
+    const S ay = y - fy0;
+    const Index px0 = static_cast<Index>(fx0) - R;
+    const Index py0 = static_cast<Index>(fy0) - R;
+    const bool inside = px0 >= 0 && py0 >= 0 && px0 + ps <= w && py0 + ps <= h;
+    S prev[side]{};  // patch row jj − 1 interpolated along x
+    for (Index jj = 0; jj < ps; ++jj) {
+      S patch_row[ps];
+      if (inside) {
+        for (Index i = 0; i < ps; ++i) patch_row[i] = c[(py0 + jj) * w + px0 + i];
+      } else {
+        read_patch_row(c, h, w, px0, py0 + jj, ps, patch_row);
+      }
+      S cur[side];
+      for (Index i = 0; i < side; ++i) cur[i] = (S(1) - ax) * patch_row[i] + ax * patch_row[i + 1];
+      if (jj > 0)
+        for (Index i = 0; i < side; ++i) out[(jj - 1) * side + i] = (S(1) - ay) * prev[i] + ay * cur[i];
+      std::copy(cur, cur + side, prev);
+    }
+  }
+
+  /// Row yy of the map, columns [x0, x0 + n), zero outside.
+  static void read_patch_row(const S* c, Index h, Index w, Index x0, Index yy, Index n, S* dst) {
+    if (yy < 0 || yy >= h) {
+      std::fill(dst, dst + n, S(0));
+      return;
+    }
+    for (Index i = 0; i < n; ++i) {
+      const Index xx = x0 + i;
+      dst[i] = (xx >= 0 && xx < w) ? c[yy * w + xx] : S(0);
+    }
   }
 
   static constexpr Index kMaxPatchSide = 16;  ///< radius ≤ 7 uses the separable patch path

@@ -89,35 +89,110 @@ inline void im2col_rows(const S* in, Index Cg, Index H, Index W, Index kh, Index
 
 /// Depthwise (one input channel per group) convolution by direct accumulation: out[o] = b[o] + Σ_ij w[o,i,j] ·
 /// shifted input, the taps summed in (i, j) order. One task per output channel.
+///
+/// Each task first copies its input plane, zero-padded, into the slot's scratch, so every tap of every output row is
+/// one branch-free, unit-stride (for stride 1) multiply-add over the row that the compiler vectorises (`__restrict`:
+/// the padded plane and the output never alias). Bounds-checked loops over 40-wide rows, the earlier form, ran the
+/// FlowGRU-S update's 80-channel 3×3 depthwise convolution at 5 GMAC/s; it was the update's slowest layer.
 template <class S>
 inline void depthwise_conv(const S* in, Index H, Index W, const S* weight, const S* bias, Index O, Index Og, Index kh,
-                           Index kw, const Conv2dOptions& o, S* out, Index Ho, Index Wo, ThreadPool* pool) {
-  const int s = o.stride;
-  parallel_for(pool, O, [&](std::int64_t oc, int) {
-    S* dst = out + oc * Ho * Wo;
+                           Index kw, const Conv2dOptions& o, S* out, Index Ho, Index Wo, Workspace<S>& ws) {
+  const Index s = o.stride;
+  const Index d = o.dilation;
+  const Index p = o.padding;
+  // Stride 1 computes blocks of kRows output rows × kChunk columns, one register per row: kRows independent
+  // multiply-add chains (a single chain waits on the FMA latency at every tap). The padded plane is large enough
+  // for whole blocks; what falls outside the output is dropped.
+  constexpr Index kChunk = 16;
+  constexpr Index kRows = 4;
+  const bool unit = s == 1;
+  const Index ho_blocks = unit ? (Ho + kRows - 1) / kRows * kRows : Ho;
+  const Index wo_chunks = unit ? (Wo + kChunk - 1) / kChunk * kChunk : Wo;
+  const Index Hp = std::max(H + 2 * p, (ho_blocks - 1) * s + (kh - 1) * d + 1);
+  const Index Wp = std::max(W + 2 * p, (wo_chunks - 1) * s + (kw - 1) * d + 1);
+  parallel_for(ws.pool(), O, [&](std::int64_t oc, int slot) {
+    S* __restrict padded = ws.scratch(slot, static_cast<std::size_t>(Hp * Wp));
     const S* plane = in + (oc / Og) * H * W;
+    using Row = Eigen::Array<S, Eigen::Dynamic, 1>;  // Eigen's inline vector copies: a memmove call per short
+    Eigen::Map<Row>(padded, Hp * Wp).setZero();      // row cost more than the copy itself
+    for (Index y = 0; y < H; ++y) Eigen::Map<Row>(padded + (y + p) * Wp + p, W) = Eigen::Map<const Row>(plane + y * W, W);
+    S* __restrict dst = out + oc * Ho * Wo;
+    const S* w = weight + oc * kh * kw;
+    const S b = bias != nullptr ? bias[oc] : S(0);
+    if (unit) {
+      using Chunk = Eigen::Array<S, kChunk, 1>;
+      for (Index oy0 = 0; oy0 < Ho; oy0 += kRows) {
+        for (Index ox0 = 0; ox0 < Wo; ox0 += kChunk) {
+          std::array<Chunk, kRows> acc;
+          for (Chunk& a : acc) a.setConstant(b);
+          for (Index i = 0; i < kh; ++i)
+            for (Index j = 0; j < kw; ++j) {
+              const S wv = w[i * kw + j];
+              const S* src = padded + (oy0 + i * d) * Wp + j * d + ox0;
+              for (Index r = 0; r < kRows; ++r) acc[static_cast<std::size_t>(r)] += wv * Eigen::Map<const Chunk>(src + r * Wp);
+            }
+          const Index n = std::min(kChunk, Wo - ox0);
+          for (Index r = 0; r < std::min(kRows, Ho - oy0); ++r)
+            Eigen::Map<Row>(dst + (oy0 + r) * Wo + ox0, n) = acc[static_cast<std::size_t>(r)].head(n);
+        }
+      }
+    } else {
+      for (Index oy = 0; oy < Ho; ++oy) {
+        S* __restrict row = dst + oy * Wo;
+        std::fill(row, row + Wo, b);
+        for (Index i = 0; i < kh; ++i)
+          for (Index j = 0; j < kw; ++j) {
+            const S wv = w[i * kw + j];
+            const S* __restrict src = padded + (oy * s + i * d) * Wp + j * d;
+            for (Index ox = 0; ox < Wo; ++ox) row[ox] += wv * src[ox * s];
+          }
+      }
+    }
+    apply_activation(o.activation, dst, Ho * Wo);
+  });
+}
+
+/// A stride-1 convolution with few outputs (O·kh·kw ≤ kShiftGemmMaxRows, e.g. FlowGRU's 3×3 flow head with 4): im2col
+/// would copy the input kh·kw times for a GEMM only O rows tall. Instead one GEMM computes every tap's output plane,
+/// U[(i, j, o)] = Σ_c w[o, c, i, j] · in[c] (kh·kw·O rows, the input read in place), and each output sums its
+/// kh·kw planes shifted by the tap's offset: out[o](y, x) = b[o] + Σ_ij U[(i, j, o)](y + i·d − p, x + j·d − p).
+inline constexpr Index kShiftGemmMaxRows = 64;
+template <class S>
+inline void shift_gemm_conv(const S* in, Index C, Index H, Index W, const S* weight, const S* bias, Index O, Index kh,
+                            Index kw, const Conv2dOptions& o, S* out, Index Ho, Index Wo, Workspace<S>& ws) {
+  const Index taps = kh * kw;
+  const Index R = taps * O;
+  const Index N = H * W;
+  typename Workspace<S>::Frame frame(ws);
+  S* wt = frame.alloc(static_cast<std::size_t>(R * C));  // wt[(t·O + o), c] = w[o, c, t]
+  S* u = frame.alloc(static_cast<std::size_t>(R * N));
+  for (Index oc = 0; oc < O; ++oc)
+    for (Index c = 0; c < C; ++c)
+      for (Index t = 0; t < taps; ++t) wt[(t * O + oc) * C + c] = weight[(oc * C + c) * taps + t];
+  const Index n_tiles = (N + kPointwiseTileCols - 1) / kPointwiseTileCols;
+  parallel_for(ws.pool(), n_tiles, [&](std::int64_t t, int slot) {
+    const Index c0 = t * kPointwiseTileCols;
+    const Index nc = std::min(kPointwiseTileCols, N - c0);
+    for (Index r = 0; r < R; ++r) std::fill(u + r * N + c0, u + r * N + c0 + nc, S(0));
+    gemm_accumulate<Eigen::RowMajor, Eigen::RowMajor>(R, nc, C, wt, C, in + c0, N, u + c0, N, S(1), ws, slot);
+  });
+  parallel_for(ws.pool(), O, [&](std::int64_t oc, int) {
+    S* __restrict dst = out + oc * Ho * Wo;
     std::fill(dst, dst + Ho * Wo, bias != nullptr ? bias[oc] : S(0));
-    for (Index i = 0; i < kh; ++i) {
+    for (Index i = 0; i < kh; ++i)
       for (Index j = 0; j < kw; ++j) {
-        const S wv = weight[(oc * kh + i) * kw + j];
+        const S* __restrict plane = u + ((i * kw + j) * O + oc) * N;
+        const Index dy = i * o.dilation - o.padding;
         const Index dx = j * o.dilation - o.padding;
         Index lo = 0;
         Index hi = 0;
-        valid_columns(W, Wo, s, dx, lo, hi);
-        for (Index oy = 0; oy < Ho; ++oy) {
-          const Index iy = oy * s + i * o.dilation - o.padding;
-          if (iy < 0 || iy >= H || hi <= lo) continue;
-          const S* src = plane + iy * W;
-          S* row = dst + oy * Wo;
-          if (s == 1) {
-            const S* shifted = src + (lo + dx);
-            for (Index ox = lo; ox < hi; ++ox) row[ox] += wv * shifted[ox - lo];
-          } else {
-            for (Index ox = lo; ox < hi; ++ox) row[ox] += wv * src[ox * s + dx];
-          }
+        valid_columns(W, Wo, 1, dx, lo, hi);
+        for (Index oy = std::max<Index>(0, -dy); oy < std::min(Ho, H - dy); ++oy) {
+          S* __restrict row = dst + oy * Wo;
+          const S* __restrict src = plane + (oy + dy) * W + dx;
+          for (Index ox = lo; ox < hi; ++ox) row[ox] += src[ox];
         }
       }
-    }
     apply_activation(o.activation, dst, Ho * Wo);
   });
 }
@@ -135,7 +210,11 @@ inline void conv2d_raw(const S* in, Index C, Index H, Index W, const S* weight, 
   const Index K = Cg * kh * kw;
   const Index N = Ho * Wo;
   if (Cg == 1 && kh * kw > 1) {
-    depthwise_conv(in, H, W, weight, bias, O, Og, kh, kw, o, out, Ho, Wo, ws.pool());
+    depthwise_conv(in, H, W, weight, bias, O, Og, kh, kw, o, out, Ho, Wo, ws);
+    return;
+  }
+  if (G == 1 && kh * kw > 1 && o.stride == 1 && O * kh * kw <= kShiftGemmMaxRows) {
+    shift_gemm_conv(in, C, H, W, weight, bias, O, kh, kw, o, out, Ho, Wo, ws);
     return;
   }
   const bool pointwise = kh == 1 && kw == 1 && o.stride == 1 && o.padding == 0;
@@ -237,6 +316,27 @@ class Conv2d {
     check_input(in_channels(), h, w);
     detail::conv2d_raw(in, in_channels(), h, w, weight_.data(), has_bias() ? bias_.data() : nullptr, out_channels(),
                        kernel_h(), kernel_w(), options_, out, ws);
+  }
+
+  /// out (O, n) = act(W · in + bias) for a 1×1 convolution (stride 1, no padding, groups 1) whose input is stored
+  /// pixel-major: `in` is (n × in_channels()) row-major, each pixel's channels contiguous (CorrPyramid::lookup_rows).
+  /// One GEMM with a column-major right-hand side per tile of pixels; no transpose.
+  void forward_pixel_major(const S* in, Index n, S* out, Workspace<S>& ws) const {
+    const auto& o = options_;
+    if (kernel_h() != 1 || kernel_w() != 1 || o.stride != 1 || o.padding != 0 || o.groups != 1)
+      throw Error("Conv2d::forward_pixel_major: only 1×1 stride-1 convolutions without padding or groups");
+    const Index O = out_channels();
+    const Index K = in_channels();
+    const Index n_tiles = (n + detail::kPointwiseTileCols - 1) / detail::kPointwiseTileCols;
+    parallel_for(ws.pool(), n_tiles, [&](std::int64_t t, int slot) {
+      const Index c0 = t * detail::kPointwiseTileCols;
+      const Index nc = std::min(detail::kPointwiseTileCols, n - c0);
+      for (Index oc = 0; oc < O; ++oc) std::fill(out + oc * n + c0, out + oc * n + c0 + nc, has_bias() ? bias_(oc) : S(0));
+      detail::gemm_accumulate<Eigen::RowMajor, Eigen::ColMajor>(O, nc, K, weight_.data(), K, in + c0 * K, K, out + c0,
+                                                                n, S(1), ws, slot);
+      if (o.activation != Activation::kNone)
+        for (Index oc = 0; oc < O; ++oc) apply_activation(o.activation, out + oc * n + c0, nc);
+    });
   }
 
   /// Multiply–adds × 2 for an H × W input (the usual FLOP count).
