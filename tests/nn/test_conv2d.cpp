@@ -158,7 +158,7 @@ TEST_CASE("conv2d reuses its workspace and output once warmed up", "[nn][conv]")
   CHECK(out.data() == data);
 }
 
-TEMPLATE_TEST_CASE("Conv2d::forward_pixel_major equals forward on the transposed input", "[nn][conv]", float, double) {
+TEMPLATE_TEST_CASE("Conv2d::forward_pixel_major and forward_accumulate_raw equal forward", "[nn][conv]", float, double) {
   using S = TestType;
   std::mt19937 rng(13);
   Workspace<S> ws;
@@ -174,6 +174,20 @@ TEMPLATE_TEST_CASE("Conv2d::forward_pixel_major equals forward on the transposed
   conv.forward(cview(in), ref, ws);
   conv.forward_pixel_major(rows.data(), n, out.data(), ws);
   CHECK(max_rel_diff(out, to_map(ref)) < kRelTol<S>);
+  // forward_accumulate_raw: act(partial + W · in + b), here with the partial sum of a second convolution's channels.
+  const Conv2d<S> plain = random_conv<S>(ConvCase{"1x1", 147, 32, 1, 1, 50, 60, 1, 0, 1, 1, true}, rng);
+  const Conv2d<S> acc = random_conv<S>(ConvCase{"1x1", 147, 32, 1, 1, 50, 60, 1, 0, 1, 1, true}, rng,
+                                       Activation::kTanh);
+  Tensor3<S> partial, sum(k.o, k.h, k.w);
+  plain.forward(cview(in), partial, ws);
+  Tensor3<S> acc_out = partial;
+  acc.forward_accumulate_raw(in.data(), n, acc_out.data(), ws);
+  const Conv2d<S> acc_plain(acc.weight(), acc.bias(), {});
+  acc_plain.forward(cview(in), sum, ws);
+  Map3 expect = to_map(sum);
+  for (std::size_t i = 0; i < expect.v.size(); ++i)
+    expect.v[i] = std::tanh(expect.v[i] + static_cast<double>(partial.data()[i]));
+  CHECK(max_rel_diff(acc_out, expect) < kRelTol<S>);
   const Conv2d<S> three = random_conv<S>(ConvCase{"3x3", 4, 4, 3, 3, 5, 5, 1, 1, 1, 1, true}, rng);
   CHECK_THROWS_WITH(three.forward_pixel_major(rows.data(), 25, out.data(), ws), Catch::Contains("only 1×1"));
 }

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -288,9 +290,11 @@ class FlowGRUNet {
     enc += e4_.flops(h, w) + fhead_.flops(h, w) + chead_.flops(h, w);
     const double n = static_cast<double>(h * w);
     const double corr = 2.0 * n * n * static_cast<double>(cfg_.feat_dim);
-    double it = menc_corr_.flops(h, w) + menc_flow_.flops(h, w) + menc_out_.flops(h, w) + gru_zr_.flops(h, w) +
-                gru_q_dw_.flops(h, w) + gru_q_pw_.flops(h, w) + head1_.flops(h, w) + head2_.flops(h, w);
-    return (cold ? 2.0 : 1.0) * enc + corr + static_cast<double>(iterations) * it;
+    const double per_pair = zr_ctx_.flops(h, w) + q_dw_ctx_.flops(h, w) + q_pw_ctx_.flops(h, w);
+    const double it = menc_corr_.flops(h, w) + menc_flow_.flops(h, w) + menc_out_.flops(h, w) + zr_hm_.flops(h, w) +
+                      q_dw_h_.flops(h, w) + q_dw_m_.flops(h, w) + q_pw_hm_.flops(h, w) + head1_.flops(h, w) +
+                      head2_.flops(h, w);
+    return (cold ? 2.0 : 1.0) * enc + corr + per_pair + static_cast<double>(iterations) * it;
   }
 
  private:
@@ -369,24 +373,67 @@ class FlowGRUNet {
     menc_flow_ = Conv2d<float>::load(f, "update.menc_flow", {c.flow_enc, 2, 3, 3},
                                      Conv2dOptions{.stride = 1, .padding = 1, .activation = Activation::kRelu});
     menc_out_ = Conv2d<float>::load(f, "update.menc_out", {c.motion_dim - 2, c.corr_enc + c.flow_enc, 1, 1}, relu);
-    const Conv2d<float> z = Conv2d<float>::load(f, "update.gru_z", {c.hidden_dim, hx, 1, 1}, pw);
-    const Conv2d<float> r = Conv2d<float>::load(f, "update.gru_r", {c.hidden_dim, hx, 1, 1}, pw);
-    {  // z and r stacked into one GEMM, sigmoid fused
-      Tensor4<float> w(2 * c.hidden_dim, hx, 1, 1);
-      Tensor1<float> b(2 * c.hidden_dim);
-      const Index per = c.hidden_dim * hx;
+    // The GRU's input [h, context, motion] (flowgru.py's channel order): the context is constant over a pair's
+    // iterations, so what it contributes to z, r and q is computed once per pair (`zr_ctx_`, `q_dw_ctx_`,
+    // `q_pw_ctx_`, with the biases) and each iteration multiplies only the h and motion channels.
+    const Index hd = c.hidden_dim;
+    const Index cd = c.context_dim;
+    const std::pair<Index, Index> h_cols{0, hd}, ctx_cols{hd, hd + cd}, motion_cols{hd + cd, hx};
+    const Conv2d<float> z = Conv2d<float>::load(f, "update.gru_z", {hd, hx, 1, 1}, pw);
+    const Conv2d<float> r = Conv2d<float>::load(f, "update.gru_r", {hd, hx, 1, 1}, pw);
+    Conv2d<float> zr;
+    {  // z and r stacked into one GEMM
+      Tensor4<float> w(2 * hd, hx, 1, 1);
+      Tensor1<float> b(2 * hd);
+      const Index per = hd * hx;
       std::copy(z.weight().data(), z.weight().data() + per, w.data());
       std::copy(r.weight().data(), r.weight().data() + per, w.data() + per);
-      std::copy(z.bias().data(), z.bias().data() + c.hidden_dim, b.data());
-      std::copy(r.bias().data(), r.bias().data() + c.hidden_dim, b.data() + c.hidden_dim);
-      gru_zr_ = Conv2d<float>(std::move(w), std::move(b), Conv2dOptions{.activation = Activation::kSigmoid});
+      std::copy(z.bias().data(), z.bias().data() + hd, b.data());
+      std::copy(r.bias().data(), r.bias().data() + hd, b.data() + hd);
+      zr = Conv2d<float>(std::move(w), std::move(b), pw);
     }
-    gru_q_dw_ = Conv2d<float>::load(f, "update.gru_q_dw", {hx, 1, 3, 3},
-                                    Conv2dOptions{.stride = 1, .padding = 1, .groups = static_cast<int>(hx)});
-    gru_q_pw_ = Conv2d<float>::load(f, "update.gru_q_pw", {c.hidden_dim, hx, 1, 1},
-                                    Conv2dOptions{.activation = Activation::kTanh});
+    zr_hm_ = pointwise_columns(zr, {h_cols, motion_cols}, false, Activation::kSigmoid);
+    zr_ctx_ = pointwise_columns(zr, {ctx_cols}, true, Activation::kNone);
+    const Conv2d<float> q_dw = Conv2d<float>::load(f, "update.gru_q_dw", {hx, 1, 3, 3},
+                                                   Conv2dOptions{.stride = 1, .padding = 1, .groups = static_cast<int>(hx)});
+    q_dw_h_ = depthwise_channels(q_dw, h_cols);
+    q_dw_m_ = depthwise_channels(q_dw, motion_cols);
+    q_dw_ctx_ = depthwise_channels(q_dw, ctx_cols);
+    const Conv2d<float> q_pw = Conv2d<float>::load(f, "update.gru_q_pw", {hd, hx, 1, 1}, pw);
+    q_pw_hm_ = pointwise_columns(q_pw, {h_cols, motion_cols}, false, Activation::kTanh);
+    q_pw_ctx_ = pointwise_columns(q_pw, {ctx_cols}, true, Activation::kNone);
     head1_ = Conv2d<float>::load(f, "update.head1", {c.head_dim, c.hidden_dim, 1, 1}, relu);
     head2_ = Conv2d<float>::load(f, "update.head2", {4, c.head_dim, 3, 3}, same3);
+  }
+
+  /// The input-channel ranges `cols` of a 1×1 convolution, in that order, as a convolution of their own (with the
+  /// bias when `with_bias`).
+  static Conv2d<float> pointwise_columns(const Conv2d<float>& conv, std::initializer_list<std::pair<Index, Index>> cols,
+                                         bool with_bias, Activation activation) {
+    Index k = 0;
+    for (const auto& [c0, c1] : cols) k += c1 - c0;
+    const Index o = conv.out_channels();
+    Tensor4<float> w(o, k, 1, 1);
+    for (Index oc = 0; oc < o; ++oc) {
+      Index dst = 0;
+      for (const auto& [c0, c1] : cols)
+        for (Index ic = c0; ic < c1; ++ic) w(oc, dst++, 0, 0) = conv.weight()(oc, ic, 0, 0);
+    }
+    Tensor1<float> b;
+    if (with_bias) b = conv.bias();
+    return Conv2d<float>(std::move(w), std::move(b), Conv2dOptions{.activation = activation});
+  }
+  /// The channels [c0, c1) of a depthwise convolution, with their biases.
+  static Conv2d<float> depthwise_channels(const Conv2d<float>& conv, std::pair<Index, Index> channels) {
+    const auto [c0, c1] = channels;
+    const Index kk = conv.kernel_h() * conv.kernel_w();
+    Tensor4<float> w(c1 - c0, 1, conv.kernel_h(), conv.kernel_w());
+    Tensor1<float> b(c1 - c0);
+    std::copy(conv.weight().data() + c0 * kk, conv.weight().data() + c1 * kk, w.data());
+    std::copy(conv.bias().data() + c0, conv.bias().data() + c1, b.data());
+    Conv2dOptions o = conv.options();
+    o.groups = static_cast<int>(c1 - c0);
+    return Conv2d<float>(std::move(w), std::move(b), o);
   }
 
   /// The iterations on the grid: fills flow_grid_ (cells), log_b_grid_, iterations_, revisions_.
@@ -397,23 +444,29 @@ class FlowGRUNet {
     const Index n = gh * gw;
     pyramid_.build(cview(from.fmap), cview(to.fmap), c.levels, std::sqrt(static_cast<double>(c.feat_dim)), ws_);
     const Index hd = c.hidden_dim;
-    const Index hxc = c.hidden_dim + c.context_dim + c.motion_dim;
-    const Index flow_ch = hxc - 2;  // raw flow: the last 2 channels of [h, context, motion]
-    ensure_shape(hx_, hxc, gh, gw);
-    ensure_shape(rhx_, hxc, gh, gw);
-    ensure_shape(dq_, hxc, gh, gw);
+    const Index hm = c.hidden_dim + c.motion_dim;  // hx_ = [h, motion]; motion's last 2 channels are the raw flow
+    ensure_shape(hx_, hm, gh, gw);
+    ensure_shape(rh_, hd, gh, gw);
+    ensure_shape(dq_, hm, gh, gw);
+    ensure_shape(dq_ctx_, c.context_dim, gh, gw);
     ensure_shape(cf_, c.corr_enc + c.flow_enc, gh, gw);
     ensure_shape(zr_, 2 * hd, gh, gw);
+    ensure_shape(zr_ctx_map_, 2 * hd, gh, gw);
     ensure_shape(q_, hd, gh, gw);
+    ensure_shape(q_ctx_map_, hd, gh, gw);
     ensure_shape(h1_, c.head_dim, gh, gw);
     ensure_shape(out4_, 4, gh, gw);
     ensure_shape(coords1_, 2, gh, gw);
     ensure_shape(flow_grid_, 2, gh, gw);
     ensure_shape(log_b_grid_, 2, gh, gw);
+    // The context's share of z, r and q (biases included), once per pair.
+    zr_ctx_.forward_raw(from.context.data(), gh, gw, zr_ctx_map_.data(), ws_);
+    q_dw_ctx_.forward_raw(from.context.data(), gh, gw, dq_ctx_.data(), ws_);
+    q_pw_ctx_.forward_raw(dq_ctx_.data(), gh, gw, q_ctx_map_.data(), ws_);
     float* hx = hx_.data();
+    float* motion = hx + hd * n;
     std::copy(from.hidden0.data(), from.hidden0.data() + hd * n, hx);
-    std::copy(from.context.data(), from.context.data() + c.context_dim * n, hx + hd * n);
-    float* flow = hx + flow_ch * n;
+    float* flow = hx + (hm - 2) * n;
     std::fill(flow, flow + 2 * n, 0.0f);
     for (Index y = 0; y < gh; ++y)
       for (Index x = 0; x < gw; ++x) {
@@ -428,15 +481,18 @@ class FlowGRUNet {
       pyramid_.lookup_rows(cview(coords1_), c.radius, corr_rows_, ws_.pool(), CorrLookupAlignment::kPixelCentre);
       menc_corr_.forward_pixel_major(corr_rows_.data(), n, cf_.data(), ws_);
       menc_flow_.forward_raw(flow, gh, gw, cf_.data() + c.corr_enc * n, ws_);
-      menc_out_.forward_raw(cf_.data(), gh, gw, hx + (hd + c.context_dim) * n, ws_);
-      gru_zr_.forward_raw(hx, gh, gw, zr_.data(), ws_);
+      menc_out_.forward_raw(cf_.data(), gh, gw, motion, ws_);
+      // z, r = σ(context share + W_zr · [h, motion]); q = tanh(context share + W_q · dw([r ⊙ h, motion]))
+      std::copy(zr_ctx_map_.data(), zr_ctx_map_.data() + 2 * hd * n, zr_.data());
+      zr_hm_.forward_accumulate_raw(hx, n, zr_.data(), ws_);
       Eigen::Map<Arr> h(hx, hd * n);
       Eigen::Map<const Arr> z(zr_.data(), hd * n);
       Eigen::Map<const Arr> r(zr_.data() + hd * n, hd * n);
-      Eigen::Map<Arr>(rhx_.data(), hd * n) = r * h;
-      std::copy(hx + hd * n, hx + hxc * n, rhx_.data() + hd * n);
-      gru_q_dw_.forward_raw(rhx_.data(), gh, gw, dq_.data(), ws_);
-      gru_q_pw_.forward_raw(dq_.data(), gh, gw, q_.data(), ws_);
+      Eigen::Map<Arr>(rh_.data(), hd * n) = r * h;
+      q_dw_h_.forward_raw(rh_.data(), gh, gw, dq_.data(), ws_);
+      q_dw_m_.forward_raw(motion, gh, gw, dq_.data() + hd * n, ws_);
+      std::copy(q_ctx_map_.data(), q_ctx_map_.data() + hd * n, q_.data());
+      q_pw_hm_.forward_accumulate_raw(dq_.data(), n, q_.data(), ws_);
       h = (1.0f - z) * h + z * Eigen::Map<const Arr>(q_.data(), hd * n);
       head1_.forward_raw(hx, gh, gw, h1_.data(), ws_);
       head2_.forward_raw(h1_.data(), gh, gw, out4_.data(), ws_);
@@ -469,14 +525,16 @@ class FlowGRUNet {
   Workspace<float> ws_{nullptr};
   long step_ = -1;
   Conv2d<float> e1_, e2_, e3_, e4_, fhead_, chead_;
-  Conv2d<float> menc_corr_, menc_flow_, menc_out_, gru_zr_, gru_q_dw_, gru_q_pw_, head1_, head2_;
+  Conv2d<float> menc_corr_, menc_flow_, menc_out_, head1_, head2_;
+  Conv2d<float> zr_hm_, zr_ctx_, q_dw_h_, q_dw_m_, q_dw_ctx_, q_pw_hm_, q_pw_ctx_;  // the GRU, split (see load)
   // encoder buffers
   Tensor3<float> input_, t1_, t2_, t3_, t4_, tc_;
   std::vector<float> norm_;
   // pair buffers
   CorrPyramid<float> pyramid_;
   Tensor2<float> corr_rows_;  // (cells, levels · (2r+1)²), CorrPyramid::lookup_rows
-  Tensor3<float> hx_, rhx_, dq_, cf_, zr_, q_, h1_, out4_, coords1_, flow_grid_, log_b_grid_;
+  Tensor3<float> hx_, rh_, dq_, dq_ctx_, cf_, zr_, zr_ctx_map_, q_, q_ctx_map_, h1_, out4_, coords1_, flow_grid_,
+      log_b_grid_;
   std::vector<detail::UpsampleTap> taps_x_, taps_y_;
   std::vector<float> upsample_rows_;
   std::vector<double> revisions_;

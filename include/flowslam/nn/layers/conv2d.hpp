@@ -322,21 +322,14 @@ class Conv2d {
   /// pixel-major: `in` is (n × in_channels()) row-major, each pixel's channels contiguous (CorrPyramid::lookup_rows).
   /// One GEMM with a column-major right-hand side per tile of pixels; no transpose.
   void forward_pixel_major(const S* in, Index n, S* out, Workspace<S>& ws) const {
-    const auto& o = options_;
-    if (kernel_h() != 1 || kernel_w() != 1 || o.stride != 1 || o.padding != 0 || o.groups != 1)
-      throw Error("Conv2d::forward_pixel_major: only 1×1 stride-1 convolutions without padding or groups");
-    const Index O = out_channels();
-    const Index K = in_channels();
-    const Index n_tiles = (n + detail::kPointwiseTileCols - 1) / detail::kPointwiseTileCols;
-    parallel_for(ws.pool(), n_tiles, [&](std::int64_t t, int slot) {
-      const Index c0 = t * detail::kPointwiseTileCols;
-      const Index nc = std::min(detail::kPointwiseTileCols, n - c0);
-      for (Index oc = 0; oc < O; ++oc) std::fill(out + oc * n + c0, out + oc * n + c0 + nc, has_bias() ? bias_(oc) : S(0));
-      detail::gemm_accumulate<Eigen::RowMajor, Eigen::ColMajor>(O, nc, K, weight_.data(), K, in + c0 * K, K, out + c0,
-                                                                n, S(1), ws, slot);
-      if (o.activation != Activation::kNone)
-        for (Index oc = 0; oc < O; ++oc) apply_activation(o.activation, out + oc * n + c0, nc);
-    });
+    pointwise_gemm<Eigen::ColMajor>(in, n, out, false, ws);
+  }
+
+  /// out = act(out + W · in + bias) for a 1×1 convolution (stride 1, no padding, groups 1) on (in_channels(), n):
+  /// `out` (O, n) already holds a partial sum — e.g. what input channels that stay constant over a loop contribute,
+  /// computed once.
+  void forward_accumulate_raw(const S* in, Index n, S* out, Workspace<S>& ws) const {
+    pointwise_gemm<Eigen::RowMajor>(in, n, out, true, ws);
   }
 
   /// Multiply–adds × 2 for an H × W input (the usual FLOP count).
@@ -347,6 +340,37 @@ class Conv2d {
   }
 
  private:
+  /// The two pointwise forms above: `in` is (K, n) for a row-major right-hand side, (n, K) for a column-major one.
+  template <int RhsOrder>
+  void pointwise_gemm(const S* in, Index n, S* out, bool accumulate, Workspace<S>& ws) const {
+    const auto& o = options_;
+    if (kernel_h() != 1 || kernel_w() != 1 || o.stride != 1 || o.padding != 0 || o.groups != 1)
+      throw Error("Conv2d: the pixel-major and accumulating forms take only 1×1 stride-1 convolutions without padding "
+                  "or groups");
+    const Index O = out_channels();
+    const Index K = in_channels();
+    const Index n_tiles = (n + detail::kPointwiseTileCols - 1) / detail::kPointwiseTileCols;
+    parallel_for(ws.pool(), n_tiles, [&](std::int64_t t, int slot) {
+      const Index c0 = t * detail::kPointwiseTileCols;
+      const Index nc = std::min(detail::kPointwiseTileCols, n - c0);
+      for (Index oc = 0; oc < O; ++oc) {
+        S* row = out + oc * n + c0;
+        const S b = has_bias() ? bias_(oc) : S(0);
+        if (!accumulate) {
+          std::fill(row, row + nc, b);
+        } else if (has_bias()) {
+          for (Index i = 0; i < nc; ++i) row[i] += b;
+        }
+      }
+      const S* rhs = RhsOrder == Eigen::RowMajor ? in + c0 : in + c0 * K;
+      const Index ldb = RhsOrder == Eigen::RowMajor ? n : K;
+      detail::gemm_accumulate<Eigen::RowMajor, RhsOrder>(O, nc, K, weight_.data(), K, rhs, ldb, out + c0, n, S(1), ws,
+                                                         slot);
+      if (o.activation != Activation::kNone)
+        for (Index oc = 0; oc < O; ++oc) apply_activation(o.activation, out + oc * n + c0, nc);
+    });
+  }
+
   void validate() const {
     const auto& o = options_;
     if (o.stride < 1 || o.dilation < 1 || o.padding < 0 || o.groups < 1)
