@@ -14,7 +14,7 @@ option(FLOWSLAM_BUILD_EXAMPLES "Build the example programs" ${PROJECT_IS_TOP_LEV
 option(FLOWSLAM_BUILD_TOOLS "Build the command-line programs (flowslam_eval, flowslam_render, ...)" ${PROJECT_IS_TOP_LEVEL})
 option(FLOWSLAM_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
 option(FLOWSLAM_WERROR "Treat warnings as errors in flowslam's own targets" OFF)
-option(FLOWSLAM_NATIVE_ARCH "Compile the benchmarks (only) with -march=native" OFF)
+option(FLOWSLAM_NATIVE_ARCH "Compile the programs that measure speed (benchmarks, flowslam_flow, flowslam_run, flowslam_study) with -march=native, as ORB-SLAM3 builds" OFF)
 
 if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -58,6 +58,13 @@ target_link_libraries(flowslam_all INTERFACE flowslam_core flowslam_opencv flows
 add_library(flowslam_warnings INTERFACE)
 target_compile_options(flowslam_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
   $<$<BOOL:${FLOWSLAM_WERROR}>:-Werror>)
+
+# -march=native for the programs whose timings are reported (FLOWSLAM_NATIVE_ARCH), never for the tests or consumers.
+# -Wno-maybe-uninitialized: GCC 12 false positive inside avx512fintrin.h (_mm512_undefined_ps) reached via Eigen.
+add_library(flowslam_timing INTERFACE)
+if(FLOWSLAM_NATIVE_ARCH)
+  target_compile_options(flowslam_timing INTERFACE -march=native $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
+endif()
 
 # ---- install + package config ------------------------------------------------------------------
 install(DIRECTORY include/flowslam DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -107,13 +107,20 @@ const Vocabulary& vocabulary() {
   return voc;
 }
 
+/// The default settings with extract on one thread (the estimator's call counts below assume no overlap).
+FlowAssociationConfig one_thread() {
+  FlowAssociationConfig c;
+  c.overlap_extraction = false;
+  return c;
+}
+
 /// A FlowAssociation<ScriptedFlow> that has extracted frames 0 … n−1 shifted by `shifts` (frame ids 0 … n−1).
 struct Scripted {
   ScriptedFlow net;
   std::unique_ptr<FlowAssociation<ScriptedFlow>> frontend;
   std::vector<std::shared_ptr<FrameData>> frames;
 
-  explicit Scripted(const std::vector<Vec2f>& shifts, FlowAssociationConfig config = {}) {
+  explicit Scripted(const std::vector<Vec2f>& shifts, FlowAssociationConfig config = one_thread()) {
     *net.shifts = shifts;
     auto owned = std::make_shared<ScriptedFlow>(net);
     frontend = std::make_unique<FlowAssociation<ScriptedFlow>>(owned, config);
@@ -344,7 +351,7 @@ TEST_CASE("FlowAssociation: initialization, frame-to-frame and frame-to-keyframe
     CHECK(fa.cache_size() == 13);
 
     // With only 0 keyframes cached the reference keyframe is evicted: SearchByBoW, confidence 1.
-    FlowAssociationConfig few;
+    FlowAssociationConfig few = one_thread();
     few.cached_keyframes = 0;
     Scripted t(shifts, few);
     s.frames[2]->compute_bow(vocabulary());
@@ -358,6 +365,48 @@ TEST_CASE("FlowAssociation: initialization, frame-to-frame and frame-to-keyframe
     CHECK(t.estimator().estimated == est_before);
     CHECK(bow.size() > 50);
     for (const PointAssociation& a : bow) CHECK(a.confidence == Vec2f::Ones());
+  }
+}
+
+TEST_CASE("FlowAssociation: overlap_extraction computes the frame-to-frame flow during extract, same associations",
+          "[frontend][flow]") {
+  const std::vector<Vec2f> shifts{{0, 0}, {3, 1}, {6, 2}};
+  FlowAssociationConfig overlap;
+  REQUIRE(overlap.overlap_extraction);  // the default
+  Scripted a(shifts, overlap);
+  Scripted b(shifts);  // one thread
+  // During extract: the flows 0 → 1 and 1 → 2 (each frame from the one extracted before it); without: none yet.
+  CHECK(a.estimator().prepared == 3);
+  CHECK(a.estimator().estimated == 2);
+  CHECK(b.estimator().estimated == 0);
+  // Frame 1 as the last frame and a keyframe, every keypoint carrying a point (the same keypoints in both: same
+  // images).
+  Map map(0);
+  KeyFrame kf;
+  kf.frame_id = 1;
+  kf.data = b.frames[1];
+  const KeyFrameId k1 = map.add_keyframe(std::move(kf)).id;
+  REQUIRE(a.frames[1]->size() == b.frames[1]->size());
+  std::vector<MapPointId> last_points(b.frames[1]->size(), kNone);
+  for (std::size_t i = 0; i < last_points.size(); ++i) {
+    last_points[i] = map.create_point(Vec3d(0, 0, 5), k1).id;
+    map.add_observation(last_points[i], k1, static_cast<int>(i));
+  }
+  const std::vector<bool> outlier(last_points.size(), false);
+  const auto track = [&](Scripted& s) {
+    const FrameView last{1, s.frames[1].get(), &last_points, &outlier, SE3d()};
+    return s.frontend->track_last_frame(last, *s.frames[2], 2, SE3d(), test_camera(), map);
+  };
+  const auto with = track(a);
+  const auto without = track(b);
+  CHECK(a.estimator().estimated == 2);  // the memoized 1 → 2
+  CHECK(b.estimator().estimated == 1);
+  REQUIRE(with.size() == without.size());
+  CHECK(with.size() > last_points.size() / 2);
+  for (std::size_t k = 0; k < with.size(); ++k) {
+    CHECK(with[k].keypoint == without[k].keypoint);
+    CHECK(with[k].point == without[k].point);
+    CHECK(with[k].confidence == without[k].confidence);
   }
 }
 
@@ -418,7 +467,7 @@ TEST_CASE("FlowAssociation: triangulation pairs by flow within the 5-frame windo
     }
   }
   SECTION("a window of 0 sends every pair to BoW") {
-    FlowAssociationConfig c;
+    FlowAssociationConfig c = one_thread();
     c.triangulation_window = 0;
     Scripted t(shifts, c);
     const int before = t.estimator().estimated;

@@ -67,18 +67,32 @@ TEMPLATE_TEST_CASE("CorrPyramid levels equal the brute-force pooled volume", "[n
   CHECK_THROWS_WITH(corr.build(cview(f1), cview(f3), 1, 1.0, ws), Catch::Contains("feature dimensions differ"));
 }
 
+namespace {
+/// Random features f1 (d, h1, w1), f2 (d, h2, w2) and their pyramid at DROID's scale.
+template <class S>
+struct RandomPyramid {
+  Tensor3<S> f1, f2;
+  CorrPyramid<S> corr;
+  RandomPyramid(std::mt19937& rng, Index d, Index h1, Index w1, Index h2, Index w2, int levels)
+      : f1(d, h1, w1), f2(d, h2, w2) {
+    fill_uniform(f1, rng);
+    fill_uniform(f2, rng);
+    Workspace<S> ws;
+    corr.build(cview(f1), cview(f2), levels, CorrPyramid<S>::kDroidScale, ws);
+  }
+};
+}  // namespace
+
 TEMPLATE_TEST_CASE("CorrPyramid::lookup equals brute-force bilinear window sampling", "[nn][corr]", float, double) {
   using S = TestType;
   std::mt19937 rng(37);
   const Index d = 8, h1 = 6, w1 = 7, h2 = 12, w2 = 16;
   const int levels = 3;
   const int r = GENERATE(2, 8);  // 8: beyond the separable patch path (radius ≤ 7), the plain gather
-  Tensor3<S> f1(d, h1, w1), f2(d, h2, w2);
-  fill_uniform(f1, rng);
-  fill_uniform(f2, rng);
-  Workspace<S> ws;
-  CorrPyramid<S> corr;
-  corr.build(cview(f1), cview(f2), levels, CorrPyramid<S>::kDroidScale, ws);
+  const RandomPyramid<S> pair(rng, d, h1, w1, h2, w2, levels);
+  const Tensor3<S>& f1 = pair.f1;
+  const Tensor3<S>& f2 = pair.f2;
+  const CorrPyramid<S>& corr = pair.corr;
   // Matches anywhere, including far outside the target grid, on exact integers and with NaN.
   Tensor3<S> coords(2, h1, w1);
   std::uniform_real_distribution<double> ux(-6.0, w2 + 6.0), uy(-6.0, h2 + 6.0);
@@ -126,12 +140,8 @@ TEMPLATE_TEST_CASE("CorrPyramid::lookup_rows holds lookup's samples per pixel, d
   // 1–4: the compile-time-radius kernel; 5: the run-time patch kernel; 8: the plain gather.
   const int r = GENERATE(1, 3, 4, 5, 8);
   const auto alignment = GENERATE(CorrLookupAlignment::kRaft, CorrLookupAlignment::kPixelCentre);
-  Tensor3<S> f1(d, h1, w1), f2(d, h2, w2);
-  fill_uniform(f1, rng);
-  fill_uniform(f2, rng);
-  Workspace<S> ws;
-  CorrPyramid<S> corr;
-  corr.build(cview(f1), cview(f2), levels, CorrPyramid<S>::kDroidScale, ws);
+  const RandomPyramid<S> pair(rng, d, h1, w1, h2, w2, levels);
+  const CorrPyramid<S>& corr = pair.corr;
   const Index n1 = h1 * w1;
   Tensor3<S> coords(2, h1, w1);
   std::uniform_real_distribution<double> ux(-6.0, w2 + 6.0), uy(-6.0, h2 + 6.0);

@@ -38,6 +38,8 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
                          (default: the committed models/vocabulary file)
   --threaded             local mapping and loop closing in their own threads (default: sequential, deterministic)
   --no-loop-closing      no loop detection / correction (ORB-SLAM3 without its loop-closing thread)
+  --no-overlap           flow presets: extract on one thread (by default the network's encoder and the flow from
+                         the previous frame run on a second thread while the ORB extractor runs)
   --realtime             feed frames at their time stamps (sleep until due), as ORB-SLAM3's examples do
   --max-frames N         stop after N frames
   --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
@@ -73,7 +75,7 @@ int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
   std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS;
-  bool threaded = false, quiet = false, loop_closing = true;
+  bool threaded = false, quiet = false, loop_closing = true, overlap = true;
   flowslam::RunOptions options;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -92,6 +94,7 @@ int main(int argc, char** argv) {
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
     else if (a == "--no-loop-closing") loop_closing = false;
+    else if (a == "--no-overlap") overlap = false;
     else if (a == "--realtime") options.realtime = true;
     else if (a == "--quiet") quiet = true;
     else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));
@@ -149,6 +152,7 @@ int main(int argc, char** argv) {
       flowslam::FlowAssociationConfig fa;
       fa.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
       fa.extractor.n_levels = 1;
+      fa.overlap_extraction = overlap;
       const auto run_with = [&]<class Net>(std::shared_ptr<Net> net) {
         if (preset == "orbslam3-of") {
           flowslam::OrbSlam3OFWith<Net> slam(camera, voc, flow_config, flowslam::FlowAssociation<Net>(net, fa), {}, {},

@@ -65,6 +65,8 @@ record exists is not run again, so a killed study resumes where it stopped.
   --runs N               threaded mode: N runs per preset and sequence, averaged (the paper: 3); sequential: 1
   --realtime             feed frames at their time stamps, as ORB-SLAM3's examples do (threaded mode)
   --no-loop-closing      no loop detection / correction
+  --no-overlap           flow presets: extract on one thread (by default the network's encoder and the flow from
+                         the previous frame run on a second thread while the ORB extractor runs)
   --max-frames N         the first N frames of each sequence (a suite sequence is rendered that long)
   --out DIR              the study folder (tables, records, per-run summaries and trajectories)
   --cache DIR            where suite sequences are rendered (default: DIR/cache)
@@ -164,6 +166,7 @@ int main(int argc, char** argv) {
       runs_given = true;
     } else if (a == "--realtime") setup.options.realtime = true;
     else if (a == "--no-loop-closing") setup.loop_closing = false;
+    else if (a == "--no-overlap") setup.overlap_extraction = false;
     else if (a == "--max-frames") setup.options.max_frames = static_cast<std::size_t>(positive(value()));
     else if (a == "--out") out = value();
     else if (a == "--cache") cache = value();

@@ -51,6 +51,7 @@ struct RunSetup {
   FlowNet flow = FlowNet::flowgru;
   bool threaded = false;
   bool loop_closing = true;
+  bool overlap_extraction = true;  ///< FlowAssociationConfig::overlap_extraction (--no-overlap: off)
   flowslam::RunOptions options;
 };
 
@@ -76,6 +77,7 @@ struct RunSetup {
   flowslam::FlowAssociationConfig fa;
   fa.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
   fa.extractor.n_levels = 1;
+  fa.overlap_extraction = setup.overlap_extraction;
   const auto run_with = [&]<class Net>(std::shared_ptr<Net> net) {
     if (preset == Preset::orbslam3_of) {
       flowslam::OrbSlam3OFWith<Net> slam(camera, setup.vocabulary, flow_config, flowslam::FlowAssociation<Net>(net, fa),

@@ -7,6 +7,7 @@
 #include <concepts>
 #include <cstddef>
 #include <cstdint>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
@@ -27,6 +28,7 @@
 #include "flowslam/flow/flow_estimator.hpp"
 #include "flowslam/flow/flow_field.hpp"
 #include "flowslam/frontend/orb_matcher.hpp"
+#include "flowslam/nn/thread_pool.hpp"
 #include "flowslam/pipeline/concepts.hpp"
 #include "flowslam/version.hpp"
 
@@ -123,6 +125,10 @@ struct FlowAssociationConfig {
   /// (reading) reference keyframe not cached: ORB-SLAM3's SearchByBoW (ratio 0.7, orientation check), confidence 1.
   float reference_ratio = 0.7f;
   bool check_orientation = true;
+  /// Latency, not results: `extract` runs the ORB extractor on the calling thread and, on a second one, the
+  /// network's encoder and then the flow from the previously extracted frame — the pair frame-to-frame tracking asks
+  /// for next, memoized — so that the three overlap. Every association is the same with it off (one thread).
+  bool overlap_extraction = true;
 };
 
 /// The learned association of ORB-SLAM3-OF and ORB-SLAM3-OF-U (Cioffi & Scaramuzza, "Why does Deep Learning
@@ -139,7 +145,9 @@ struct FlowAssociationConfig {
 /// fallbacks carry 1.
 ///
 /// Thread safety: the cache and the network are guarded by one mutex each, so the mapping thread's
-/// triangulation_matches may run beside the tracking thread's extract/track calls. The Net must not be used by
+/// triangulation_matches may run beside the tracking thread's extract/track calls. With `overlap_extraction` (the
+/// default) the frontend owns a 2-thread pool: `extract` runs the encoder and the flow from the previous frame on
+/// it while the calling thread extracts ORB features. The Net must not be used by
 /// anyone else while this frontend lives. Movable, not copyable (the features cache and the network are state).
 template <FlowEstimator Net>
 class FlowAssociation {
@@ -154,7 +162,7 @@ class FlowAssociation {
         extractor_(config.extractor),
         init_extractor_(init_config(config)),
         levels_(1, config.extractor.scale_factor),
-        state_(std::make_unique<State>(std::move(net))) {
+        state_(std::make_unique<State>(std::move(net), config.overlap_extraction)) {
     if (!state_->net) throw Error("FlowAssociation: no flow estimator given");
     if (config.extractor.n_levels != 1) throw Error("FlowAssociation: the extractor must run at level 0 only");
     if (config.triangulation_window < 0 || config.recent_frames < config.triangulation_window + 1) {
@@ -180,20 +188,38 @@ class FlowAssociation {
   [[nodiscard]] Net& net() noexcept { return *state_->net; }
 
   /// Level-0 ORB features of the frame; the network features are computed and cached under `frame_id`.
+  /// With `overlap_extraction`, the flow from the previously extracted frame is computed (and memoized) here too.
   [[nodiscard]] Features extract(const cv::Mat& gray, std::int64_t frame_id, bool initializing) {
     if (gray.empty() || gray.type() != CV_8UC1) throw Error("FlowAssociation::extract: expected an 8-bit gray image");
-    Features features = initializing && config_.init_feature_factor > 1 ? init_extractor_.extract(gray)
-                                                                        : extractor_.extract(gray);
-    const GrayImageView view(gray.data, gray.cols, gray.rows, static_cast<std::ptrdiff_t>(gray.step));
-    std::shared_ptr<const NetFeatures> prepared;
-    {
-      std::lock_guard lock(state_->net_mutex);
-      prepared = std::make_shared<const NetFeatures>(state_->net->prepare(view));
+    Features features;
+    const auto orb = [&] {
+      features = initializing && config_.init_feature_factor > 1 ? init_extractor_.extract(gray)
+                                                                 : extractor_.extract(gray);
+    };
+    const auto network = [&](bool then_flow) {
+      std::int64_t previous = 0;
+      {
+        std::lock_guard lock(state_->cache_mutex);
+        previous = state_->newest;
+      }
+      encode(gray, frame_id);
+      if (then_flow && previous < frame_id) (void)flow_between(previous, frame_id);
+    };
+    if (!state_->pool) {
+      orb();
+      network(false);
+      return features;
     }
-    std::lock_guard lock(state_->cache_mutex);
-    state_->cache[frame_id] = std::move(prepared);
-    state_->newest = std::max(state_->newest, frame_id);
-    evict_locked();
+    std::exception_ptr failed[2];  // ThreadPool tasks must not throw: rethrown here, the extractor's first
+    state_->pool->parallel_for(2, [&](std::int64_t task, int) {
+      try {
+        task == 0 ? orb() : network(true);
+      } catch (...) {
+        failed[task] = std::current_exception();
+      }
+    });
+    for (const std::exception_ptr& e : failed)
+      if (e) std::rethrow_exception(e);
     return features;
   }
 
@@ -330,8 +356,10 @@ class FlowAssociation {
 
  private:
   struct State {
-    explicit State(std::shared_ptr<Net> n) : net(std::move(n)) {}
+    State(std::shared_ptr<Net> n, bool overlap)
+        : net(std::move(n)), pool(overlap ? std::make_unique<ThreadPool>(2) : nullptr) {}
     std::shared_ptr<Net> net;
+    std::unique_ptr<ThreadPool> pool;  // extract's second thread (overlap_extraction), else null
     mutable std::mutex net_mutex;    // guards net, last_flow*, flows (the Net keeps scratch state)
     mutable std::mutex cache_mutex;  // guards the rest
     std::map<std::int64_t, std::shared_ptr<const NetFeatures>> cache;
@@ -347,6 +375,20 @@ class FlowAssociation {
     OrbExtractorConfig e = c.extractor;
     e.n_features = c.extractor.n_features * std::max(1, c.init_feature_factor);
     return e;
+  }
+
+  // The network features of a frame, cached under its id.
+  void encode(const cv::Mat& gray, std::int64_t frame_id) {
+    const GrayImageView view(gray.data, gray.cols, gray.rows, static_cast<std::ptrdiff_t>(gray.step));
+    std::shared_ptr<const NetFeatures> prepared;
+    {
+      std::lock_guard lock(state_->net_mutex);
+      prepared = std::make_shared<const NetFeatures>(state_->net->prepare(view));
+    }
+    std::lock_guard lock(state_->cache_mutex);
+    state_->cache[frame_id] = std::move(prepared);
+    state_->newest = std::max(state_->newest, frame_id);
+    evict_locked();
   }
 
   void note_keyframe(std::int64_t frame_id) {
