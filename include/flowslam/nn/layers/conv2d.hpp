@@ -90,10 +90,10 @@ inline void im2col_rows(const S* in, Index Cg, Index H, Index W, Index kh, Index
 /// Depthwise (one input channel per group) convolution by direct accumulation: out[o] = b[o] + Σ_ij w[o,i,j] ·
 /// shifted input, the taps summed in (i, j) order. One task per output channel.
 ///
-/// Each task first copies its input plane, zero-padded, into the slot's scratch, so every tap of every output row is
-/// one branch-free, unit-stride (for stride 1) multiply-add over the row that the compiler vectorises (`__restrict`:
-/// the padded plane and the output never alias). Bounds-checked loops over 40-wide rows, the earlier form, ran the
-/// FlowGRU-S update's 80-channel 3×3 depthwise convolution at 5 GMAC/s; it was the update's slowest layer.
+/// Each task first copies its input plane, zero-padded, into the slot's scratch, so no tap needs a bounds check.
+/// Stride 1 then accumulates blocks of 4 output rows × 16 columns in registers over all the taps (4 independent FMA
+/// chains); other strides accumulate row by row. Bounds-checked loops over 40-wide rows, the earlier form, ran the
+/// FlowGRU-S update's 80-channel 3×3 depthwise convolution at 5 GMAC/s (158 µs; now 88 µs).
 template <class S>
 inline void depthwise_conv(const S* in, Index H, Index W, const S* weight, const S* bias, Index O, Index Og, Index kh,
                            Index kw, const Conv2dOptions& o, S* out, Index Ho, Index Wo, Workspace<S>& ws) {
