@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <memory>
 #include <vector>
 
 #include <catch2/catch.hpp>
@@ -197,5 +199,66 @@ TEST_CASE("FlowGRUNet rejects bad weights and bad inputs with clear errors", "[f
     const auto a = net.prepare(GrayImageView(img.data(), 96, 64));
     const auto b = net.prepare(GrayImageView(img.data(), 64, 96));
     CHECK_THROWS_AS(net.estimate(a, b), Error);
+  }
+}
+
+TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru.cascade)", "[flow][gru][parity][prior]") {
+  // FlowGRU-S (16 px cells) seeds the fine grid (8 px): models/flow_fine/flowgru_s_fine_cascade_testvector.safetensors,
+  // written by `export.py --cascade` from the two committed exports.
+  const flow_test::ModelFiles coarse{"flow", "flowgru_s"};
+  const flow_test::ModelFiles fine{"flow_fine", "flowgru_s_fine"};
+  const auto vec_path = fine.folder() / "flowgru_s_fine_cascade_testvector.safetensors";
+  if (!std::filesystem::exists(coarse.weights()) || !std::filesystem::exists(fine.weights()) ||
+      !std::filesystem::exists(vec_path)) {
+    WARN("SKIPPED: the committed FlowGRU-S / fine exports or the cascade test vector are absent");
+    return;
+  }
+  const SafeTensors vec = SafeTensors::load(vec_path);
+  const SafeTensors coarse_weights = SafeTensors::load(coarse.weights());
+  const SafeTensors fine_weights = SafeTensors::load(fine.weights());
+  REQUIRE(meta(vec, "prior_step") == meta(coarse_weights, "step"));
+  REQUIRE(meta(vec, "step") == meta(fine_weights, "step"));
+  auto net = std::make_unique<FlowGRUNet>(fine_weights);
+  net->set_prior(std::make_unique<FlowGRUNet>(coarse_weights));
+  REQUIRE(net->prior() != nullptr);
+  int w = 0, h = 0;
+  const std::vector<std::uint8_t> im1 = gray8(vec, "input.image1", w, h);
+  const std::vector<std::uint8_t> im2 = gray8(vec, "input.image2", w, h);
+  const FlowGRUNet::FrameFeatures f1 = net->prepare(GrayImageView(im1.data(), w, h));
+  const FlowGRUNet::FrameFeatures f2 = net->prepare(GrayImageView(im2.data(), w, h));
+  REQUIRE(f1.prior != nullptr);
+  REQUIRE(f1.prior->fmap.dimension(2) * 2 == f1.fmap.dimension(2));
+
+  SECTION("fixed iterations: the prior's grid flow, then the seeded network's grid and full-resolution outputs") {
+    const int iters = std::stoi(meta(vec, "iterations"));
+    net->set_iterations(iters, false);
+    net->prior()->set_iterations(iters, false);
+    const FlowField out = net->estimate(f1, f2);
+    CHECK(out.iterations == iters);
+    check_close(net->prior()->grid_flow(), vec, "prior.flow_grid");
+    check_close(net->grid_flow(), vec, "out.flow_grid");
+    check_close(net->grid_log_b(), vec, "out.log_b_grid");
+    check_close(out.flow, vec, "out.flow");
+  }
+  SECTION("the stop rule in both networks") {
+    const FlowField out = net->estimate(f1, f2);
+    CHECK(net->prior()->iterations() == static_cast<int>(values(vec, "stop.prior_iterations").at(0)));
+    CHECK(out.iterations == static_cast<int>(values(vec, "stop.iterations").at(0)));
+    check_close(net->grid_flow(), vec, "stop.flow_grid");
+  }
+  SECTION("the seed matters, and features prepared without the prior are refused") {
+    FlowGRUNet plain(fine_weights);
+    const FlowField seeded = net->estimate(f1, f2);
+    const FlowField unseeded = plain.estimate(plain.prepare(GrayImageView(im1.data(), w, h)),
+                                              plain.prepare(GrayImageView(im2.data(), w, h)));
+    double diff = 0.0;
+    for (std::size_t i = 0; i < seeded.flow.size(); ++i) diff = std::max(diff, double(std::abs(seeded.flow[i] - unseeded.flow[i])));
+    CHECK(diff > 1e-3);
+    const FlowGRUNet::FrameFeatures g1 = plain.prepare(GrayImageView(im1.data(), w, h));
+    CHECK_THROWS_WITH(net->estimate(g1, g1), Catch::Contains("prepared without this network's prior"));
+  }
+  SECTION("a prior with finer cells than the network is refused") {
+    FlowGRUNet s(coarse_weights);
+    CHECK_THROWS_WITH(s.set_prior(std::make_unique<FlowGRUNet>(fine_weights)), Catch::Contains("whole multiple"));
   }
 }

@@ -31,8 +31,9 @@ using namespace flowslam;
 namespace {
 
 constexpr const char* kUsage = R"(usage:
-  flowslam_flow --pair A B --out flow.png [--weights W] [--dis]
-  flowslam_flow --eval DIR --json FILE [--weights W] [--sparsification PNG] [--max-pairs N] [--ks 1,2,4,8]
+  flowslam_flow --pair A B --out flow.png [--weights W [--prior-weights P]] [--dis]
+  flowslam_flow --eval DIR --json FILE [--weights W [--prior-weights P]] [--sparsification PNG] [--max-pairs N]
+                [--ks 1,2,4,8]
 
 --pair   dense flow A → B (8-bit images, converted to gray) with the FlowGRU network (or --dis: OpenCV DIS
          medium), written as a colour-coded PNG: hue = direction, saturation = magnitude (full at the 95th
@@ -43,6 +44,8 @@ constexpr const char* kUsage = R"(usage:
          JSON {"pairs": {"1": {"epe", "fl3", "epe_top25_confidence", "dis_medium_epe", "corners_within_2px",
          "lk_corners_within_2px", "ms_per_pair"}, ...}, "details": {...}} (docs/flow.md).
 --weights      FlowGRU safetensors (default: the source tree's models/flow/flowgru_s.safetensors)
+--prior-weights P   a coarser FlowGRU whose flow seeds the --weights network's iterations (a cascade, e.g.
+               --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
 --sparsification PNG   also draw the sparsification curves (EPE of the x % most confident pixels vs x)
 --max-pairs N  evaluate only the first N pairs of each k (quick checks)
 )";
@@ -97,7 +100,8 @@ cv::Mat colour_flow(const FlowField& f) {
   return bgr;
 }
 
-int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs::path& weights, bool use_dis) {
+int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs::path& weights,
+             const fs::path& prior_weights, bool use_dis) {
   const cv::Mat g1 = read_gray(a);
   const cv::Mat g2 = read_gray(b);
   FlowField f;
@@ -106,8 +110,8 @@ int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs
     DisFlow dis;
     f = dis.estimate(dis.prepare(g1), dis.prepare(g2));
   } else {
-    FlowGRUNet net(weights);
-    f = net.estimate(net.prepare(view_of(g1)), net.prepare(view_of(g2)));
+    const auto net = make_flow_gru(weights, prior_weights);
+    f = net->estimate(net->prepare(view_of(g1)), net->prepare(view_of(g2)));
   }
   const double ms = ms_since(t0);
   if (!cv::imwrite(out.string(), colour_flow(f))) throw Error(out.string() + ": cannot write");
@@ -205,10 +209,13 @@ void draw_sparsification(const std::vector<KResult>& results, const std::string&
   if (!cv::imwrite(out.string(), img)) throw Error(out.string() + ": cannot write");
 }
 
-int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& sparsification,
-             int max_pairs, const std::vector<int>& ks) {
+int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& prior_weights,
+             const fs::path& sparsification, int max_pairs, const std::vector<int>& ks) {
   cv::setNumThreads(1);
-  FlowGRUNet net(weights);  // default options: stop rule (0.5 px / 20 iterations), one thread
+  const auto owned = make_flow_gru(weights, prior_weights);  // default options: stop rule (0.5 px / 20), one thread
+  FlowGRUNet& net = *owned;
+  const std::string network =
+      net.prior() ? net.prior()->config().name + " → " + net.config().name : net.config().name;
   DisFlow dis;              // PRESET_MEDIUM, confidence 1
   std::vector<KResult> results;
   std::map<int, cv::Mat> gray_cache;
@@ -326,8 +333,11 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
        << ", \"lk_corners_within_2px\": " << r.lk_ok / std::max(1.0, r.corners) << ", \"ms_per_pair\": " << median(r.ms_stream)
        << "}" << (q + 1 < results.size() ? "," : "") << "\n";
   }
-  js << "  },\n  \"details\": {\n    \"network\": \"" << net.config().name << "\", \"weights\": \"" << weights.string()
-     << "\", \"weights_step\": " << net.step() << ",\n"
+  js << "  },\n  \"details\": {\n    \"network\": \"" << network << "\", \"weights\": \"" << weights.string()
+     << "\", \"weights_step\": " << net.step();
+  if (net.prior())
+    js << ", \"prior_weights\": \"" << prior_weights.string() << "\", \"prior_weights_step\": " << net.prior()->step();
+  js << ",\n"
      << "    \"ms_per_pair\": \"median over pairs, one thread: encode the new frame + correlation + iterations + "
         "upsampling (source features cached), wall clock; cpu_ms_per_pair = the same in thread CPU time\",\n    \"per_k\": {\n";
   for (std::size_t q = 0; q < results.size(); ++q) {
@@ -344,7 +354,7 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
   if (!sparsification.empty()) {
     fs::path folder = fs::absolute(dir).lexically_normal();
     if (folder.filename().empty()) folder = folder.parent_path();  // "…/seq/" → "seq"
-    draw_sparsification(results, net.config().name, folder.filename().string(), sparsification);
+    draw_sparsification(results, network, folder.filename().string(), sparsification);
   }
   return 0;
 }
@@ -356,6 +366,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> args(argv + 1, argv + argc);
     fs::path pair_a, pair_b, out, eval_dir, json, sparsification;
     fs::path weights = FLOWSLAM_FLOW_DEFAULT_WEIGHTS;
+    fs::path prior_weights;
     bool use_dis = false;
     int max_pairs = 0;
     std::vector<int> ks{1, 2, 4, 8};
@@ -376,6 +387,8 @@ int main(int argc, char** argv) {
         json = next();
       } else if (a == "--weights") {
         weights = next();
+      } else if (a == "--prior-weights") {
+        prior_weights = next();
       } else if (a == "--sparsification") {
         sparsification = next();
       } else if (a == "--max-pairs") {
@@ -395,11 +408,11 @@ int main(int argc, char** argv) {
     }
     if (!pair_a.empty()) {
       if (out.empty()) throw Error("--pair needs --out");
-      return run_pair(pair_a, pair_b, out, weights, use_dis);
+      return run_pair(pair_a, pair_b, out, weights, prior_weights, use_dis);
     }
     if (!eval_dir.empty()) {
       if (json.empty()) throw Error("--eval needs --json");
-      return run_eval(eval_dir, json, weights, sparsification, max_pairs, ks);
+      return run_eval(eval_dir, json, weights, prior_weights, sparsification, max_pairs, ks);
     }
     std::cerr << kUsage;
     return 2;

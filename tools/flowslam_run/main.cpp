@@ -33,6 +33,9 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --flow NAME            flow network of the -of presets: flowgru (default, the paper's) or dis (OpenCV DIS,
                          medium preset, forward-backward confidence)
   --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
+  --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade, e.g.
+                         --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights
+                         models/flow/flowgru_s.safetensors)
   --settings YAML        ORB-SLAM3 settings file (camera, Camera.newWidth/newHeight, ORBextractor.*)
   --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
                          (default: the committed models/vocabulary file)
@@ -74,7 +77,7 @@ void write_text(const std::string& path, const std::string& text) {
 int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
-  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS;
+  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS, prior_weights;
   bool threaded = false, quiet = false, loop_closing = true, overlap = true;
   flowslam::RunOptions options;
   for (int i = 1; i < argc; ++i) {
@@ -90,6 +93,7 @@ int main(int argc, char** argv) {
     else if (a == "--preset") preset = value();
     else if (a == "--flow") flow = value();
     else if (a == "--weights") weights = value();
+    else if (a == "--prior-weights") prior_weights = value();
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
@@ -167,7 +171,7 @@ int main(int argc, char** argv) {
         s = run_with(std::make_shared<flowslam::DisFlow>(
             flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
       } else {
-        s = run_with(std::make_shared<flowslam::FlowGRUNet>(weights));
+        s = run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(weights, prior_weights)));
       }
     }
     if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);

@@ -60,6 +60,7 @@ record exists is not run again, so a killed study resumes where it stopped.
   --sequences LIST       only these sequences (suite names such as easy_00, or dataset folder names)
   --flow NAME            flow network of the -of presets: flowgru (default, the paper's) or dis (OpenCV DIS)
   --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
+  --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade)
   --vocabulary FILE      bag-of-words vocabulary (default: the committed models/vocabulary file)
   --threaded             local mapping and loop closing in their own threads (default: sequential, deterministic)
   --runs N               threaded mode: N runs per preset and sequence, averaged (the paper: 3); sequential: 1
@@ -128,7 +129,7 @@ std::string one_line(const study::RunRecord& r, double wall_s) {
 int main(int argc, char** argv) {
   std::vector<std::string> suites, preset_names, only;
   std::optional<fs::path> out, cache;
-  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS, vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
+  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS, prior_weights, vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
   int runs = 1;
   bool runs_given = false, quiet = false, list_only = false;
   study::RunSetup setup;
@@ -159,6 +160,7 @@ int main(int argc, char** argv) {
     else if (a == "--sequences") only = split_list(value());
     else if (a == "--flow") flow = value();
     else if (a == "--weights") weights = value();
+    else if (a == "--prior-weights") prior_weights = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") setup.threaded = true;
     else if (a == "--runs") {
@@ -187,6 +189,7 @@ int main(int argc, char** argv) {
   if (!parsed_flow) usage_error("unknown --flow '" + flow + "' (available: flowgru, dis)");
   setup.flow = *parsed_flow;
   setup.flow_weights = weights;
+  setup.flow_prior_weights = prior_weights;
   if (!setup.threaded && runs > 1) {
     std::fprintf(stderr, "flowslam_study: sequential mode is deterministic: 1 run per sequence (--runs %d ignored)\n",
                  runs);

@@ -48,6 +48,7 @@ enum class FlowNet { flowgru, dis };
 struct RunSetup {
   std::shared_ptr<const flowslam::Vocabulary> vocabulary;
   std::filesystem::path flow_weights;  ///< FlowGRU weights (FlowNet::flowgru)
+  std::filesystem::path flow_prior_weights;  ///< optional coarser FlowGRU seeding it (make_flow_gru); empty: none
   FlowNet flow = FlowNet::flowgru;
   bool threaded = false;
   bool loop_closing = true;
@@ -92,7 +93,8 @@ struct RunSetup {
     return run_with(std::make_shared<flowslam::DisFlow>(
         flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
   }
-  return run_with(std::make_shared<flowslam::FlowGRUNet>(setup.flow_weights));
+  return run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(setup.flow_weights,
+                                                                                 setup.flow_prior_weights)));
 }
 
 /// The record's identity (sequence, preset, flow, mode, run) for a run of `preset` under `setup`.

@@ -111,6 +111,31 @@ def export(model, out_dir: str, step: int, extra_meta: dict | None = None) -> tu
     return wpath, tpath
 
 
+def export_cascade_testvector(prior, model, out_dir: str, steps: tuple = (-1, -1)) -> str:
+    """`<model>_cascade_testvector.safetensors`: prior → model (flowgru.cascade) on the test pair at the prior's
+    scale, TESTVECTOR_ITERS fixed iterations each and once with the stop rule. Tensors: input.image1/2 (1,1,H,W),
+    prior.flow_grid, out.flow_grid, out.log_b_grid, out.flow (full resolution), stop.prior_iterations,
+    stop.iterations, stop.flow_grid; metadata: both weights' steps."""
+    prior.eval()
+    model.eval()
+    im1, im2 = testvector_images(prior.cfg.scale)
+    with torch.no_grad():
+        g1, g2 = torch.from_numpy(im1)[None, None], torch.from_numpy(im2)[None, None]
+        p, m = fg.cascade(prior, model, g1, g2, iters=TESTVECTOR_ITERS)
+        flow = model.full_resolution(*m[-1])[0]
+        ps, ms = fg.cascade(prior, model, g1, g2, stop_rule=True)
+    t = {"input.image1": g1, "input.image2": g2, "prior.flow_grid": p[-1][0], "out.flow_grid": m[-1][0],
+         "out.log_b_grid": m[-1][1], "out.flow": flow,
+         "stop.prior_iterations": torch.tensor([float(len(ps))]), "stop.iterations": torch.tensor([float(len(ms))]),
+         "stop.flow_grid": ms[-1][0]}
+    t = {k: v.detach().cpu().numpy() for k, v in t.items()}
+    meta = {"format": "flowslam FlowGRU cascade test vector v1", "prior_config": prior.cfg.to_json(),
+            "config": model.cfg.to_json(), "iterations": TESTVECTOR_ITERS, "prior_step": steps[0], "step": steps[1]}
+    path = os.path.join(out_dir, f"{model.cfg.name}_cascade_testvector.safetensors")
+    write_safetensors(path, t, meta)
+    return path
+
+
 def load_weights(path: str) -> fg.FlowGRU:
     tensors, meta = read_safetensors(path)
     cfg = fg.FlowGRUConfig(**{k: (tuple(v) if isinstance(v, list) else v)
@@ -129,8 +154,14 @@ def main():
     ap.add_argument("--state", default="models/flow/train_state.pt")
     ap.add_argument("--out-dir", default="models/flow")
     ap.add_argument("--check", action="store_true", help="reload the export and compare with the test vector")
+    ap.add_argument("--cascade", nargs=2, metavar=("PRIOR", "WEIGHTS"),
+                    help="instead: write WEIGHTS' cascade test vector (PRIOR's flow seeds WEIGHTS) into --out-dir")
     a = ap.parse_args()
     torch.set_num_threads(1)
+    if a.cascade:
+        steps = tuple(int(read_safetensors(w)[1].get("step", -1)) for w in a.cascade)
+        print("wrote", export_cascade_testvector(*(load_weights(w) for w in a.cascade), a.out_dir, steps))
+        return
     st = torch.load(a.state, map_location="cpu")
     cfg = fg.FlowGRUConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in st["cfg"].items()})
     model = fg.FlowGRU(cfg)

@@ -283,18 +283,20 @@ class FlowGRU(nn.Module):
         self.update = UpdateBlock(cfg)
         self.fast_lookup = True  #: training steps use corr_lookup's _WindowLookup path (same values, cheaper backward)
 
-    def forward(self, x1, x2, iters: int = 6, stop_rule: bool = False, trace: dict | None = None):
+    def forward(self, x1, x2, iters: int = 6, stop_rule: bool = False, trace: dict | None = None,
+                flow_init=None):
         """x1, x2: prepared inputs (N,1,H,W) (see prepare_input). Returns a list with one entry per
         iteration of (flow_grid (N,2,h,w) cells, log_b_grid (N,2,h,w)). With stop_rule, iterates until
         mean ||delta||·scale < STOP_PX or MAX_ITERS (iters ignored). `trace` (a dict) receives
-        intermediate tensors for the parity test vector."""
+        intermediate tensors for the parity test vector. `flow_init` (N,2,h,w) cells: start the iterations
+        there instead of at the null flow (a prior network's flow, see cascade)."""
         cfg = self.cfg
         f1, h, inp = self.encoder(x1)
         f2, _, _ = self.encoder(x2)
         pyr = corr_pyramid(f1, f2, cfg.levels)
         n, _, gh, gw = f1.shape
         coords0 = coords_grid(n, gh, gw, x1.device)
-        coords1 = coords0.clone()
+        coords1 = coords0.clone() if flow_init is None else coords0 + flow_init
         preds = []
         n_iter = MAX_ITERS if stop_rule else iters
         fast = self.fast_lookup and torch.is_grad_enabled() and trace is None
@@ -319,6 +321,20 @@ class FlowGRU(nn.Module):
         flow = upsample(flow_grid * s, s)
         log_b = upsample(log_b_grid, s)
         return flow, log_b, confidence_from_logb(log_b)
+
+
+def cascade(prior: FlowGRU, model: FlowGRU, g1, g2, iters: int = 6, stop_rule: bool = False):
+    """The prior network's flow seeds `model` (FlowGRUNet::set_prior in C++): g1, g2 raw gray (N,1,H,W) 0..255;
+    the prior runs from the null flow, its last grid flow is bilinearly upsampled to model's grid (values × the
+    cell ratio), and model iterates from there. Returns (prior's predictions, model's predictions)."""
+    ratio = prior.cfg.scale // model.cfg.scale
+    assert ratio >= 1 and prior.cfg.scale % model.cfg.scale == 0, "the prior's cells must be a multiple of model's"
+    p = prior(prepare_input(g1, prior.cfg.downsample), prepare_input(g2, prior.cfg.downsample), iters=iters,
+              stop_rule=stop_rule)
+    init = upsample(p[-1][0] * ratio, ratio) if ratio > 1 else p[-1][0]
+    m = model(prepare_input(g1, model.cfg.downsample), prepare_input(g2, model.cfg.downsample), iters=iters,
+              stop_rule=stop_rule, flow_init=init)
+    return p, m
 
 
 def count_params(model: nn.Module) -> int:

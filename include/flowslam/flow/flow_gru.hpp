@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <initializer_list>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -118,6 +119,13 @@ inline void upsample_plane(const float* src, Index h, Index w, const std::vector
 /// c = exp(−b/b0), b = exp(clamp(log b, −3, 5)) the predicted Laplace scale of the error in px and b0 = 2/ln(1/0.3),
 /// so c > 0.3 ⟺ b < 2 px (flowgru.py `confidence_from_logb`).
 ///
+/// **Prior network (a coarse-to-fine cascade, optional).** With `set_prior(coarse)`, `prepare` also encodes the frame
+/// with the coarse network, and `estimate` first runs the coarse network from the null flow, upsamples its grid flow
+/// bilinearly to this network's grid (align_corners = False, values × the cell ratio) and starts this network's GRU
+/// there instead of at the null flow — RAFT's warm start, with the warm flow from a coarser network of the same pair
+/// rather than from the previous pair. The pair as a whole still starts from the null prior (no motion model). The
+/// coarse grid's 16-px cells propagate flow into textureless regions twice as far per GRU step as the 8-px grid.
+///
 /// After the first pair of a given size, `prepare(gray, out)` and `estimate(from, to, out)` allocate nothing (all
 /// buffers are members or come from the Workspace); one thread unless a pool is given.
 class FlowGRUNet {
@@ -136,6 +144,9 @@ class FlowGRUNet {
     Tensor3<float> fmap;     ///< (D, h, w), unit norm per cell
     Tensor3<float> hidden0;  ///< (hidden, h, w), tanh
     Tensor3<float> context;  ///< (context, h, w), ReLU
+    /// The prior network's features of the same frame (null without a prior). `prepare(gray, out)` reuses it in place
+    /// unless a copy of `out` shares it.
+    std::shared_ptr<FrameFeatures> prior;
   };
 
   FlowGRUNet() = default;
@@ -162,6 +173,16 @@ class FlowGRUNet {
     options_.stop_px = stop_px;
     revisions_.reserve(static_cast<std::size_t>(max_iterations) + 1);
   }
+  /// Makes `coarse` this network's prior (see the class comment; null removes it). Its cells must be a whole multiple
+  /// of this network's (FlowGRU-S, 16 px, before the fine grid's 8 px: ratio 2).
+  void set_prior(std::unique_ptr<FlowGRUNet> coarse) {
+    if (coarse && (coarse->cfg_.scale() < cfg_.scale() || coarse->cfg_.scale() % cfg_.scale() != 0))
+      throw Error("FlowGRUNet::set_prior: the prior's cells (" + std::to_string(coarse->cfg_.scale()) +
+                  " px) are not a whole multiple of this network's (" + std::to_string(cfg_.scale()) + " px)");
+    prior_ = std::move(coarse);
+  }
+  [[nodiscard]] const FlowGRUNet* prior() const noexcept { return prior_.get(); }
+  [[nodiscard]] FlowGRUNet* prior() noexcept { return prior_.get(); }
   /// Training step recorded in the file's metadata (−1 when absent).
   [[nodiscard]] long step() const noexcept { return step_; }
 
@@ -224,6 +245,12 @@ class FlowGRUNet {
         Eigen::Map<const Eigen::ArrayXf>(tc_.data() + hn, cfg_.context_dim * n).max(0.0f);
     out.width = gray.width;
     out.height = gray.height;
+    if (prior_) {
+      if (!out.prior || out.prior.use_count() > 1) out.prior = std::make_shared<FrameFeatures>();
+      prior_->prepare(gray, *out.prior);
+    } else {
+      out.prior.reset();
+    }
   }
 
   /// Flow `from` → `to` (see the class comment).
@@ -237,7 +264,7 @@ class FlowGRUNet {
       throw Error("FlowGRUNet::estimate: frames of different sizes (or unprepared features): " +
                   std::to_string(from.width) + "×" + std::to_string(from.height) + " vs " + std::to_string(to.width) +
                   "×" + std::to_string(to.height));
-    run_grid(from, to);
+    run_grid(from, to, prior_flow(from, to));
     // Full resolution: bilinear (align_corners = False) upsampling of scale·flow and of log b.
     const Index gh = from.fmap.dimension(1);
     const Index gw = from.fmap.dimension(2);
@@ -436,8 +463,31 @@ class FlowGRUNet {
     return Conv2d<float>(std::move(w), std::move(b), o);
   }
 
-  /// The iterations on the grid: fills flow_grid_ (cells), log_b_grid_, iterations_, revisions_.
-  void run_grid(const FrameFeatures& from, const FrameFeatures& to) {
+  /// With a prior: the prior's grid flow of the pair, upsampled to this grid in this grid's cells (2, h, w); else null.
+  const float* prior_flow(const FrameFeatures& from, const FrameFeatures& to) {
+    if (!prior_) return nullptr;
+    if (!from.prior || !to.prior)
+      throw Error("FlowGRUNet::estimate: features prepared without this network's prior");
+    prior_->run_grid(*from.prior, *to.prior, prior_->prior_flow(*from.prior, *to.prior));
+    const Tensor3<float>& coarse = prior_->flow_grid_;
+    const Index ratio = prior_->cfg_.scale() / cfg_.scale();
+    const Index ch = coarse.dimension(1);
+    const Index cw = coarse.dimension(2);
+    if (prior_taps_x_.size() != static_cast<std::size_t>(cw * ratio) ||
+        prior_taps_y_.size() != static_cast<std::size_t>(ch * ratio)) {
+      prior_taps_x_ = detail::upsample_taps(cw, static_cast<int>(ratio));
+      prior_taps_y_ = detail::upsample_taps(ch, static_cast<int>(ratio));
+    }
+    ensure_shape(prior_grid_, 2, ch * ratio, cw * ratio);
+    for (Index c = 0; c < 2; ++c)
+      detail::upsample_plane(coarse.data() + c * ch * cw, ch, cw, prior_taps_x_, prior_taps_y_,
+                             static_cast<float>(ratio), upsample_rows_, prior_grid_.data() + c * ch * cw * ratio * ratio);
+    return prior_grid_.data();
+  }
+
+  /// The iterations on the grid from `prior` (2, h, w) in cells, or from the null flow: fills flow_grid_ (cells),
+  /// log_b_grid_, iterations_, revisions_.
+  void run_grid(const FrameFeatures& from, const FrameFeatures& to, const float* prior) {
     const auto& c = cfg_;
     const Index gh = from.fmap.dimension(1);
     const Index gw = from.fmap.dimension(2);
@@ -467,11 +517,18 @@ class FlowGRUNet {
     float* motion = hx + hd * n;
     std::copy(from.hidden0.data(), from.hidden0.data() + hd * n, hx);
     float* flow = hx + (hm - 2) * n;
-    std::fill(flow, flow + 2 * n, 0.0f);
+    if (prior != nullptr) {
+      if (prior_grid_.dimension(1) != gh || prior_grid_.dimension(2) != gw)
+        throw Error("FlowGRUNet: the prior's grid does not cover this network's " + std::to_string(gw) + "×" +
+                    std::to_string(gh) + " grid");
+      std::copy(prior, prior + 2 * n, flow);
+    } else {
+      std::fill(flow, flow + 2 * n, 0.0f);
+    }
     for (Index y = 0; y < gh; ++y)
       for (Index x = 0; x < gw; ++x) {
-        coords1_(0, y, x) = static_cast<float>(x);
-        coords1_(1, y, x) = static_cast<float>(y);
+        coords1_(0, y, x) = static_cast<float>(x) + flow[y * gw + x];
+        coords1_(1, y, x) = static_cast<float>(y) + flow[n + y * gw + x];
       }
     using Arr = Eigen::Array<float, Eigen::Dynamic, 1>;
     revisions_.clear();
@@ -539,8 +596,21 @@ class FlowGRUNet {
   std::vector<float> upsample_rows_;
   std::vector<double> revisions_;
   int iterations_ = 0;
+  std::unique_ptr<FlowGRUNet> prior_;  // optional coarse network whose flow seeds the GRU (set_prior)
+  std::vector<detail::UpsampleTap> prior_taps_x_, prior_taps_y_;
+  Tensor3<float> prior_grid_;  // the prior's flow on this grid, in this grid's cells
 };
 
 static_assert(FlowEstimator<FlowGRUNet>);
+
+/// The network of `weights`, seeded by the network of `prior_weights` when that path is not empty (a cascade, e.g.
+/// FlowGRU-S before the fine grid: see FlowGRUNet's class comment). Both use `options`.
+[[nodiscard]] inline std::unique_ptr<FlowGRUNet> make_flow_gru(const std::filesystem::path& weights,
+                                                               const std::filesystem::path& prior_weights = {},
+                                                               const FlowGRUOptions& options = {}) {
+  auto net = std::make_unique<FlowGRUNet>(weights, options);
+  if (!prior_weights.empty()) net->set_prior(std::make_unique<FlowGRUNet>(prior_weights, options));
+  return net;
+}
 
 FLOWSLAM_END_NAMESPACE
