@@ -31,7 +31,8 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import flowgru as fg  # noqa: E402
-from export import export  # noqa: E402
+from export import export, export_cascade_testvector, load_weights  # noqa: E402
+from safetensors_io import read_safetensors  # noqa: E402
 
 HELDOUT_SEED = 7  # training chunk seeds are >= --seed-base (default 1000): never overlap
 MAX_FLOW_PX = 250.0  # full-resolution GT flow beyond this is ignored (RAFT uses 400 at its scale)
@@ -238,9 +239,22 @@ def sequence_loss(model, preds, gt, valid, gamma: float, w_conf: float):
 
 
 @torch.no_grad()
-def evaluate(model, held, iters: int, batch: int = 16):
+def prior_seed(prior, x1, x2, cfg, stop_rule: bool = True):
+    """The frozen prior network's flow for prepared inputs x1, x2 of `cfg` (N,1,H,W), on cfg's grid in its cells
+    (flowgru.cascade's seed): the prior sees the inputs box-averaged to its own resolution (prepare_input is linear,
+    so pooling the prepared input equals preparing the pooled frame)."""
+    r = prior.cfg.downsample // cfg.downsample
+    xp1, xp2 = (F.avg_pool2d(x1, r), F.avg_pool2d(x2, r)) if r > 1 else (x1, x2)
+    with torch.no_grad():
+        g = prior(xp1, xp2, stop_rule=stop_rule)[-1][0]
+    ratio = prior.cfg.scale // cfg.scale
+    return fg.upsample(g * ratio, ratio) if ratio > 1 else g
+
+
+def evaluate(model, held, iters: int, batch: int = 16, prior=None):
     """Held-out metrics in full-resolution px: EPE, zero-flow EPE, EPE by confidence quartile (q1 = most
-    confident 25 % of valid pixels by b_x + b_y), and the stop-rule EPE with its mean iteration count."""
+    confident 25 % of valid pixels by b_x + b_y), and the stop-rule EPE with its mean iteration count. With a
+    `prior` network, every pair starts from its seed (prior_seed)."""
     model.eval()
     s, ds = 8, model.cfg.downsample
     epes, zeros, bs, epes_stop, its, srcs = [], [], [], [], [], []
@@ -250,7 +264,8 @@ def evaluate(model, held, iters: int, batch: int = 16):
         x2 = torch.from_numpy(i2[o:o + batch].astype(np.float32))[:, None] / 255 * 2 - 1
         gt = torch.from_numpy(fl[o:o + batch])
         v = torch.from_numpy(vd[o:o + batch]).bool()
-        fgrid, lbg = model(x1, x2, iters=iters)[-1]
+        seed = prior_seed(prior, x1, x2, model.cfg) if prior is not None else None
+        fgrid, lbg = model(x1, x2, iters=iters, flow_init=seed)[-1]
         e = ((fg.upsample(fgrid * s, s) - gt) * ds).norm(dim=1)
         bsum = torch.exp(fg.upsample(lbg, s).clamp(fg.LOGB_MIN, fg.LOGB_MAX)).sum(1)
         epes.append(e[v])
@@ -258,7 +273,8 @@ def evaluate(model, held, iters: int, batch: int = 16):
         zeros.append((gt * ds).norm(dim=1)[v])
         bs.append(bsum[v])
         for q in range(x1.shape[0]):  # stop rule is per pair
-            p = model(x1[q:q + 1], x2[q:q + 1], stop_rule=True)
+            p = model(x1[q:q + 1], x2[q:q + 1], stop_rule=True,
+                      flow_init=None if seed is None else prior_seed(prior, x1[q:q + 1], x2[q:q + 1], model.cfg))
             its.append(len(p))
             e2 = ((fg.upsample(p[-1][0] * s, s) - gt[q:q + 1]) * ds).norm(dim=1)
             epes_stop.append(e2[v[q:q + 1]])
@@ -325,6 +341,10 @@ def main():
                     help="warm start (only when --state does not exist yet): a trainer checkpoint (train_state.pt) or a "
                          "saved state_dict of another config; tensors of equal shape are copied, a larger input "
                          "dimension is zero-padded")
+    ap.add_argument("--prior", default=None,
+                    help="a frozen coarser FlowGRU export (.safetensors) whose stop-rule flow seeds every training "
+                         "and held-out pair (the cascade of FlowGRUNet::set_prior); exports also write the cascade "
+                         "test vector")
     ap.add_argument("--stop-at", type=int, default=None, help="exit after this global step (smoke runs)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--iters", type=int, default=6, help="fixed K during training")
@@ -368,6 +388,20 @@ def main():
     elif a.init_from:
         log(f"warm start from {a.init_from}: {warm_start(model, torch.load(a.init_from, map_location='cpu'))}")
     log(f"{cfg.name}: {fg.count_params(model)} params, config {cfg.to_json()}")
+    prior = None
+    if a.prior:
+        prior = load_weights(a.prior).eval()
+        for prm in prior.parameters():
+            prm.requires_grad_(False)
+        assert prior.cfg.scale % cfg.scale == 0 and prior.cfg.downsample % cfg.downsample == 0, "prior must be coarser"
+        log(f"prior {a.prior}: {prior.cfg.name}, {prior.cfg.scale} px cells, frozen")
+
+    def export_all(step_, wall_):
+        export(model, a.out_dir, step_, {"wall_s": f"{wall_:.0f}"} | ({"prior": a.prior} if prior else {}))
+        if prior is not None:
+            prior_step = int(read_safetensors(a.prior)[1].get("step", -1))
+            export_cascade_testvector(prior, model, a.out_dir, (prior_step, step_))
+        model.train()
 
     # held-out batch: fixed seed, cached
     hpath = os.path.join(a.work_dir, f"heldout_seed{HELDOUT_SEED}_{a.crop}_{a.heldout}_ds{cfg.downsample}.npz")
@@ -423,7 +457,7 @@ def main():
     acc = {"loss": 0.0, "lf": 0.0, "lc": 0.0, "epe": 0.0, "n": 0, "t": 0.0}
     model.train()
     if step == 0:
-        ev = evaluate(model, held, a.iters)
+        ev = evaluate(model, held, a.iters, prior=prior)
         wr.writerow([0, 0.0, "", "", "", "", f"{ev['epe']:.4f}", f"{ev['zero_epe']:.4f}", f"{ev['q1']:.4f}",
                      f"{ev['q2']:.4f}", f"{ev['q3']:.4f}", f"{ev['q4']:.4f}", f"{ev['epe_stop']:.4f}",
                      f"{ev['iters_stop']:.2f}", f"{ev['within2']:.4f}", f"{ev['epe_scene']:.4f}",
@@ -447,7 +481,9 @@ def main():
         v = v * ((gt * cfg.downsample).norm(dim=1, keepdim=True) < MAX_FLOW_PX).float()
         for g in opt.param_groups:
             g["lr"] = lr_at(step, a)
-        preds = model(2 * i1 - 1, 2 * i2 - 1, iters=a.iters)
+        x1, x2 = 2 * i1 - 1, 2 * i2 - 1
+        seed = prior_seed(prior, x1, x2, cfg) if prior is not None else None
+        preds = model(x1, x2, iters=a.iters, flow_init=seed)
         loss, lf, lc = sequence_loss(model, preds, gt, v, a.gamma, a.w_conf)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -464,7 +500,7 @@ def main():
         now = time.time()
         wall = wall0 + now - t_start
         if step % a.log_every == 0 or (a.stop_at is not None and step >= a.stop_at):
-            ev = evaluate(model, held, a.iters)
+            ev = evaluate(model, held, a.iters, prior=prior)
             n = max(1, acc["n"])
             wr.writerow([step, f"{wall:.1f}", f"{acc['loss'] / n:.4f}", f"{acc['lf'] / n:.4f}", f"{acc['lc'] / n:.4f}",
                          f"{acc['epe'] / n:.4f}", f"{ev['epe']:.4f}", f"{ev['zero_epe']:.4f}", f"{ev['q1']:.4f}",
@@ -483,13 +519,12 @@ def main():
             save_state(a.state, model, opt, step, consumed, wall, a)
             last_ckpt = now
         if now - last_export > a.export_min * 60:
-            export(model, a.out_dir, step, {"wall_s": f"{wall:.0f}"})
-            model.train()
+            export_all(step, wall)
             last_export = now
             log(f"exported at step {step}")
     wall = wall0 + time.time() - t_start
     save_state(a.state, model, opt, step, consumed, wall, a)
-    export(model, a.out_dir, step, {"wall_s": f"{wall:.0f}"})
+    export_all(step, wall)
     prod.stop = True
     log(f"done at step {step}, {wall:.0f} s trained; state {a.state}")
 
