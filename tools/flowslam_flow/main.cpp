@@ -215,7 +215,7 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
   const auto owned = make_flow_gru(weights, prior_weights);  // default options: stop rule (0.5 px / 20), one thread
   FlowGRUNet& net = *owned;
   const std::string network =
-      net.prior() ? net.prior()->config().name + " → " + net.config().name : net.config().name;
+      net.prior() ? net.prior()->config().name + " -> " + net.config().name : net.config().name;
   DisFlow dis;              // PRESET_MEDIUM, confidence 1
   std::vector<KResult> results;
   std::map<int, cv::Mat> gray_cache;
