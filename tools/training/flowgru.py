@@ -323,15 +323,21 @@ class FlowGRU(nn.Module):
         return flow, log_b, confidence_from_logb(log_b)
 
 
+def seed_on_grid(prior_flow_grid, prior_cfg: FlowGRUConfig, cfg: FlowGRUConfig):
+    """A prior network's grid flow (N,2,h',w') in its cells → cfg's grid in cfg's cells: bilinear upsampling by the
+    cell ratio (align_corners = False), values × the ratio (FlowGRUNet::prior_flow in C++)."""
+    ratio = prior_cfg.scale // cfg.scale
+    assert ratio >= 1 and prior_cfg.scale % cfg.scale == 0, "the prior's cells must be a multiple of the network's"
+    return upsample(prior_flow_grid * ratio, ratio) if ratio > 1 else prior_flow_grid
+
+
 def cascade(prior: FlowGRU, model: FlowGRU, g1, g2, iters: int = 6, stop_rule: bool = False):
     """The prior network's flow seeds `model` (FlowGRUNet::set_prior in C++): g1, g2 raw gray (N,1,H,W) 0..255;
     the prior runs from the null flow, its last grid flow is bilinearly upsampled to model's grid (values × the
     cell ratio), and model iterates from there. Returns (prior's predictions, model's predictions)."""
-    ratio = prior.cfg.scale // model.cfg.scale
-    assert ratio >= 1 and prior.cfg.scale % model.cfg.scale == 0, "the prior's cells must be a multiple of model's"
     p = prior(prepare_input(g1, prior.cfg.downsample), prepare_input(g2, prior.cfg.downsample), iters=iters,
               stop_rule=stop_rule)
-    init = upsample(p[-1][0] * ratio, ratio) if ratio > 1 else p[-1][0]
+    init = seed_on_grid(p[-1][0], prior.cfg, model.cfg)
     m = model(prepare_input(g1, model.cfg.downsample), prepare_input(g2, model.cfg.downsample), iters=iters,
               stop_rule=stop_rule, flow_init=init)
     return p, m

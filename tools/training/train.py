@@ -247,8 +247,7 @@ def prior_seed(prior, x1, x2, cfg, stop_rule: bool = True):
     xp1, xp2 = (F.avg_pool2d(x1, r), F.avg_pool2d(x2, r)) if r > 1 else (x1, x2)
     with torch.no_grad():
         g = prior(xp1, xp2, stop_rule=stop_rule)[-1][0]
-    ratio = prior.cfg.scale // cfg.scale
-    return fg.upsample(g * ratio, ratio) if ratio > 1 else g
+    return fg.seed_on_grid(g, prior.cfg, cfg)
 
 
 def evaluate(model, held, iters: int, batch: int = 16, prior=None):
