@@ -26,9 +26,11 @@ struct ModelFiles {
   [[nodiscard]] std::filesystem::path weights() const { return folder() / (name + ".safetensors"); }
   [[nodiscard]] std::filesystem::path test_vector() const { return folder() / (name + "_testvector.safetensors"); }
 };
-/// Every committed export the parity tests cover: FlowGRU-S and the fine-grid variant (models/flow_fine).
+/// Every committed export the parity tests cover: FlowGRU-S, the fine-grid variant (models/flow_fine) and the fine grid
+/// trained from S's seed (models/flow_cascade).
 inline const std::vector<ModelFiles>& all_models() {
-  static const std::vector<ModelFiles> m{{"flow", "flowgru_s"}, {"flow_fine", "flowgru_s_fine"}};
+  static const std::vector<ModelFiles> m{
+      {"flow", "flowgru_s"}, {"flow_fine", "flowgru_s_fine"}, {"flow_cascade", "flowgru_s_fine"}};
   return m;
 }
 

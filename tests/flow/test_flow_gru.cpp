@@ -203,14 +203,16 @@ TEST_CASE("FlowGRUNet rejects bad weights and bad inputs with clear errors", "[f
 }
 
 TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru.cascade)", "[flow][gru][parity][prior]") {
-  // FlowGRU-S (16 px cells) seeds the fine grid (8 px): models/flow_fine/flowgru_s_fine_cascade_testvector.safetensors,
-  // written by `export.py --cascade` from the two committed exports.
+  // FlowGRU-S (16 px cells) seeds a fine grid (8 px): models/flow_fine (trained from the null flow; its vector written by
+  // `export.py --cascade`) and models/flow_cascade (trained from S's seed; the trainer writes the vector).
   const flow_test::ModelFiles coarse{"flow", "flowgru_s"};
-  const flow_test::ModelFiles fine{"flow_fine", "flowgru_s_fine"};
-  const auto vec_path = fine.folder() / "flowgru_s_fine_cascade_testvector.safetensors";
+  const flow_test::ModelFiles fine = GENERATE(flow_test::ModelFiles{"flow_fine", "flowgru_s_fine"},
+                                              flow_test::ModelFiles{"flow_cascade", "flowgru_s_fine"});
+  INFO("fine stage " << fine.weights().string());
+  const auto vec_path = fine.folder() / (fine.name + "_cascade_testvector.safetensors");
   if (!std::filesystem::exists(coarse.weights()) || !std::filesystem::exists(fine.weights()) ||
       !std::filesystem::exists(vec_path)) {
-    WARN("SKIPPED: the committed FlowGRU-S / fine exports or the cascade test vector are absent");
+    WARN("SKIPPED: " << fine.folder().string() << ": the FlowGRU-S / fine exports or the cascade test vector are absent");
     return;
   }
   const SafeTensors vec = SafeTensors::load(vec_path);
