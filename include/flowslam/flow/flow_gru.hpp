@@ -125,6 +125,7 @@ inline void upsample_plane(const float* src, Index h, Index w, const std::vector
 /// there instead of at the null flow — RAFT's warm start, with the warm flow from a coarser network of the same pair
 /// rather than from the previous pair. The pair as a whole still starts from the null prior (no motion model). The
 /// coarse grid's 16-px cells propagate flow into textureless regions twice as far per GRU step as the 8-px grid.
+/// The confidence, `iterations`, `revisions()` and `flops()` are this network's; `prior()` exposes the coarse one's.
 ///
 /// After the first pair of a given size, `prepare(gray, out)` and `estimate(from, to, out)` allocate nothing (all
 /// buffers are members or come from the Workspace); one thread unless a pool is given.
