@@ -245,11 +245,10 @@ def prior_seed(prior, x1, x2, cfg, stop_rule: bool = True):
     so pooling the prepared input equals preparing the pooled frame)."""
     r = prior.cfg.downsample // cfg.downsample
     xp1, xp2 = (F.avg_pool2d(x1, r), F.avg_pool2d(x2, r)) if r > 1 else (x1, x2)
-    with torch.no_grad():
-        g = prior(xp1, xp2, stop_rule=stop_rule)[-1][0]
-    return fg.seed_on_grid(g, prior.cfg, cfg)
+    return fg.seed_on_grid(prior(xp1, xp2, stop_rule=stop_rule)[-1][0], prior.cfg, cfg)
 
 
+@torch.no_grad()
 def evaluate(model, held, iters: int, batch: int = 16, prior=None):
     """Held-out metrics in full-resolution px: EPE, zero-flow EPE, EPE by confidence quartile (q1 = most
     confident 25 % of valid pixels by b_x + b_y), and the stop-rule EPE with its mean iteration count. With a
@@ -387,9 +386,10 @@ def main():
     elif a.init_from:
         log(f"warm start from {a.init_from}: {warm_start(model, torch.load(a.init_from, map_location='cpu'))}")
     log(f"{cfg.name}: {fg.count_params(model)} params, config {cfg.to_json()}")
-    prior = None
+    prior, prior_step = None, -1
     if a.prior:
         prior = load_weights(a.prior).eval()
+        prior_step = int(read_safetensors(a.prior)[1].get("step", -1))
         for prm in prior.parameters():
             prm.requires_grad_(False)
         assert prior.cfg.scale % cfg.scale == 0 and prior.cfg.downsample % cfg.downsample == 0, "prior must be coarser"
@@ -398,7 +398,6 @@ def main():
     def export_all(step_, wall_):
         export(model, a.out_dir, step_, {"wall_s": f"{wall_:.0f}"} | ({"prior": a.prior} if prior else {}))
         if prior is not None:
-            prior_step = int(read_safetensors(a.prior)[1].get("step", -1))
             export_cascade_testvector(prior, model, a.out_dir, (prior_step, step_))
         model.train()
 
