@@ -479,6 +479,9 @@ class FlowGRUNet {
       prior_taps_x_ = detail::upsample_taps(cw, static_cast<int>(ratio));
       prior_taps_y_ = detail::upsample_taps(ch, static_cast<int>(ratio));
     }
+    if (ch * ratio != from.fmap.dimension(1) || cw * ratio != from.fmap.dimension(2))
+      throw Error("FlowGRUNet: the prior's grid does not cover this network's " +
+                  std::to_string(from.fmap.dimension(2)) + "×" + std::to_string(from.fmap.dimension(1)) + " grid");
     ensure_shape(prior_grid_, 2, ch * ratio, cw * ratio);
     for (Index c = 0; c < 2; ++c)
       detail::upsample_plane(coarse.data() + c * ch * cw, ch, cw, prior_taps_x_, prior_taps_y_,
@@ -486,8 +489,8 @@ class FlowGRUNet {
     return prior_grid_.data();
   }
 
-  /// The iterations on the grid from `prior` (2, h, w) in cells, or from the null flow: fills flow_grid_ (cells),
-  /// log_b_grid_, iterations_, revisions_.
+  /// The iterations on the grid from `prior` (2, h, w) in cells (shape checked by prior_flow), or from the null flow:
+  /// fills flow_grid_ (cells), log_b_grid_, iterations_, revisions_.
   void run_grid(const FrameFeatures& from, const FrameFeatures& to, const float* prior) {
     const auto& c = cfg_;
     const Index gh = from.fmap.dimension(1);
@@ -519,9 +522,6 @@ class FlowGRUNet {
     std::copy(from.hidden0.data(), from.hidden0.data() + hd * n, hx);
     float* flow = hx + (hm - 2) * n;
     if (prior != nullptr) {
-      if (prior_grid_.dimension(1) != gh || prior_grid_.dimension(2) != gw)
-        throw Error("FlowGRUNet: the prior's grid does not cover this network's " + std::to_string(gw) + "×" +
-                    std::to_string(gh) + " grid");
       std::copy(prior, prior + 2 * n, flow);
     } else {
       std::fill(flow, flow + 2 * n, 0.0f);
