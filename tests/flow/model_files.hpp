@@ -12,7 +12,9 @@
 
 #include <catch2/catch.hpp>
 
+#include "flowslam/flow/flow_gru.hpp"
 #include "flowslam/nn/safetensors.hpp"
+#include "support/data.hpp"
 
 namespace flowslam::flow_test {
 
@@ -20,17 +22,31 @@ namespace flowslam::flow_test {
 struct ModelFiles {
   std::string dir = "flow";        ///< FlowGRU-S, the default network
   std::string name = "flowgru_s";
+  bool droid = false;              ///< matches with DROID's fnet (read from the shared data, see droid_fnet())
   [[nodiscard]] std::filesystem::path folder() const {
     return std::filesystem::path(FLOWSLAM_SOURCE_DIR) / "models" / dir;
   }
   [[nodiscard]] std::filesystem::path weights() const { return folder() / (name + ".safetensors"); }
   [[nodiscard]] std::filesystem::path test_vector() const { return folder() / (name + "_testvector.safetensors"); }
 };
-/// Every committed export the parity tests cover: FlowGRU-S, the fine-grid variant (models/flow_fine) and the fine grid
-/// trained from S's seed (models/flow_cascade).
+/// DROID's feature encoder in the shared data (../shared/data/weights/droid_encoders, or under $FLOWSLAM_DATA).
+inline std::filesystem::path droid_fnet() {
+  return ::flowslam::testing::data_root() / "weights" / "droid_encoders" / "droid_fnet.safetensors";
+}
+/// The options a model's network needs: DROID's encoder for a `droid` model.
+inline FlowGRUOptions options_for(const ModelFiles& m) {
+  FlowGRUOptions o;
+  if (m.droid) o.droid_fnet = droid_fnet();
+  return o;
+}
+
+/// Every committed export the parity tests cover: FlowGRU-S, the fine-grid variant (models/flow_fine), the fine grid
+/// trained from S's seed (models/flow_cascade) and the fine grid matching with DROID's features (models/flow_droid).
 inline const std::vector<ModelFiles>& all_models() {
-  static const std::vector<ModelFiles> m{
-      {"flow", "flowgru_s"}, {"flow_fine", "flowgru_s_fine"}, {"flow_cascade", "flowgru_s_fine"}};
+  static const std::vector<ModelFiles> m{{"flow", "flowgru_s"},
+                                         {"flow_fine", "flowgru_s_fine"},
+                                         {"flow_cascade", "flowgru_s_fine"},
+                                         {"flow_droid", "flowgru_s_fine_droid", true}};
   return m;
 }
 
@@ -64,6 +80,11 @@ inline std::optional<std::pair<SafeTensors, SafeTensors>> load_model_files(const
   if (!var##_opt) {                                                                                          \
     WARN("SKIPPED: " << (model).folder().string() << " has no " << (model).name << ".safetensors / "         \
                      << (model).name << "_testvector.safetensors");                                          \
+    return;                                                                                                  \
+  }                                                                                                          \
+  if ((model).droid && !std::filesystem::exists(::flowslam::flow_test::droid_fnet())) {                      \
+    WARN("SKIPPED: " << (model).name << " needs DROID's encoder "                                            \
+                     << ::flowslam::flow_test::droid_fnet().string() << ", which is absent");                \
     return;                                                                                                  \
   }                                                                                                          \
   auto& var = *var##_opt

@@ -67,8 +67,9 @@ TEST_CASE("FlowGRUNet reproduces the PyTorch test vector", "[flow][gru][parity]"
   REQUIRE(meta(weights, "step") == meta(vec, "step"));
   const int iters = std::stoi(meta(vec, "iterations"));
   REQUIRE(iters >= 1);
-  FlowGRUNet net(weights);
+  FlowGRUNet net(weights, flow_test::options_for(model));
   REQUIRE(net.config().scale() == (model.name == "flowgru_s" ? 16 : 8));
+  REQUIRE(net.config().droid_matcher() == model.droid);
   int w = 0, h = 0;
   const std::vector<std::uint8_t> im1 = gray8(vec, "input.image1", w, h);
   const std::vector<std::uint8_t> im2 = gray8(vec, "input.image2", w, h);
@@ -192,6 +193,21 @@ TEST_CASE("FlowGRUNet rejects bad weights and bad inputs with clear errors", "[f
     const SafeTensors bad = SafeTensors::from_bytes(wr.bytes(), "bad.safetensors");
     CHECK_THROWS_WITH(FlowGRUNet(bad), Catch::Contains("update.head2.bias"));
   }
+  SECTION("the matcher in the config: DROID's needs its weights, an unknown one is refused") {
+    const auto with_matcher = [&](const std::string& matcher) {
+      SafeTensorsWriter wr;
+      for (const std::string& n : good.names()) {
+        const std::vector<float> v = values(good, n);
+        wr.add<float>(n, good.info(n).shape, std::span<const float>(v));
+      }
+      for (const auto& [k, v] : good.metadata())
+        wr.set_metadata(k, k == "config" ? "{\"matcher\": \"" + matcher + "\", " + v.substr(v.find('{') + 1) : v);
+      return SafeTensors::from_bytes(wr.bytes(), matcher + ".safetensors");
+    };
+    CHECK_THROWS_WITH(FlowGRUNet(with_matcher("droid_fnet")), Catch::Contains("DROID's feature encoder"));
+    CHECK_THROWS_WITH(FlowGRUNet(with_matcher("sift")), Catch::Contains("'matcher' must be"));
+    CHECK_FALSE(FlowGRUNet(with_matcher("own")).config().droid_matcher());
+  }
   SECTION("a frame size that is not a multiple of 16 px") {
     FlowGRUNet net(good);
     std::vector<std::uint8_t> img(100 * 64, 128);
@@ -207,7 +223,8 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
   // `export.py --cascade`) and models/flow_cascade (trained from S's seed; the trainer writes the vector).
   const flow_test::ModelFiles coarse{"flow", "flowgru_s"};
   const flow_test::ModelFiles fine = GENERATE(flow_test::ModelFiles{"flow_fine", "flowgru_s_fine"},
-                                              flow_test::ModelFiles{"flow_cascade", "flowgru_s_fine"});
+                                              flow_test::ModelFiles{"flow_cascade", "flowgru_s_fine"},
+                                              flow_test::ModelFiles{"flow_droid", "flowgru_s_fine_droid", true});
   INFO("fine stage " << fine.weights().string());
   const auto vec_path = fine.folder() / (fine.name + "_cascade_testvector.safetensors");
   if (!std::filesystem::exists(coarse.weights()) || !std::filesystem::exists(fine.weights()) ||
@@ -215,12 +232,16 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
     WARN("SKIPPED: " << fine.folder().string() << ": the FlowGRU-S / fine exports or the cascade test vector are absent");
     return;
   }
+  if (fine.droid && !std::filesystem::exists(flow_test::droid_fnet())) {
+    WARN("SKIPPED: " << fine.name << " needs DROID's encoder " << flow_test::droid_fnet().string() << ", which is absent");
+    return;
+  }
   const SafeTensors vec = SafeTensors::load(vec_path);
   const SafeTensors coarse_weights = SafeTensors::load(coarse.weights());
   const SafeTensors fine_weights = SafeTensors::load(fine.weights());
   REQUIRE(meta(vec, "prior_step") == meta(coarse_weights, "step"));
   REQUIRE(meta(vec, "step") == meta(fine_weights, "step"));
-  auto net = std::make_unique<FlowGRUNet>(fine_weights);
+  auto net = std::make_unique<FlowGRUNet>(fine_weights, flow_test::options_for(fine));
   net->set_prior(std::make_unique<FlowGRUNet>(coarse_weights));
   REQUIRE(net->prior() != nullptr);
   int w = 0, h = 0;
@@ -249,7 +270,7 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
     check_close(net->grid_flow(), vec, "stop.flow_grid");
   }
   SECTION("the seed matters, and features prepared without the prior are refused") {
-    FlowGRUNet plain(fine_weights);
+    FlowGRUNet plain(fine_weights, flow_test::options_for(fine));
     const FlowField seeded = net->estimate(f1, f2);
     const FlowField unseeded = plain.estimate(plain.prepare(GrayImageView(im1.data(), w, h)),
                                               plain.prepare(GrayImageView(im2.data(), w, h)));
@@ -261,6 +282,7 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
   }
   SECTION("a prior with finer cells than the network is refused") {
     FlowGRUNet s(coarse_weights);
-    CHECK_THROWS_WITH(s.set_prior(std::make_unique<FlowGRUNet>(fine_weights)), Catch::Contains("whole multiple"));
+    CHECK_THROWS_WITH(s.set_prior(std::make_unique<FlowGRUNet>(fine_weights, flow_test::options_for(fine))),
+                      Catch::Contains("whole multiple"));
   }
 }

@@ -31,8 +31,9 @@ using namespace flowslam;
 namespace {
 
 constexpr const char* kUsage = R"(usage:
-  flowslam_flow --pair A B --out flow.png [--weights W [--prior-weights P]] [--dis]
-  flowslam_flow --eval DIR --json FILE [--weights W [--prior-weights P]] [--sparsification PNG] [--max-pairs N]
+  flowslam_flow --pair A B --out flow.png [--weights W [--prior-weights P] [--droid-fnet F]] [--dis]
+  flowslam_flow --eval DIR --json FILE [--weights W [--prior-weights P] [--droid-fnet F]] [--sparsification PNG]
+                [--max-pairs N]
                 [--ks 1,2,4,8]
 
 --pair   dense flow A → B (8-bit images, converted to gray) with the FlowGRU network (or --dis: OpenCV DIS
@@ -46,12 +47,17 @@ constexpr const char* kUsage = R"(usage:
 --weights      FlowGRU safetensors (default: the source tree's models/flow/flowgru_s.safetensors)
 --prior-weights P   a coarser FlowGRU whose flow seeds the --weights network's iterations (a cascade, e.g.
                --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
+--droid-fnet F  DROID's feature encoder, for a network that matches with it (models/flow_droid; default:
+               ../shared/data/weights/droid_encoders/droid_fnet.safetensors beside the source tree)
 --sparsification PNG   also draw the sparsification curves (EPE of the x % most confident pixels vs x)
 --max-pairs N  evaluate only the first N pairs of each k (quick checks)
 )";
 
 #ifndef FLOWSLAM_FLOW_DEFAULT_WEIGHTS
 #define FLOWSLAM_FLOW_DEFAULT_WEIGHTS "models/flow/flowgru_s.safetensors"
+#endif
+#ifndef FLOWSLAM_DEFAULT_DROID_FNET
+#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
 #endif
 
 using Clock = std::chrono::steady_clock;
@@ -101,7 +107,7 @@ cv::Mat colour_flow(const FlowField& f) {
 }
 
 int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs::path& weights,
-             const fs::path& prior_weights, bool use_dis) {
+             const fs::path& prior_weights, const FlowGRUOptions& net_options, bool use_dis) {
   const cv::Mat g1 = read_gray(a);
   const cv::Mat g2 = read_gray(b);
   FlowField f;
@@ -110,7 +116,7 @@ int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs
     DisFlow dis;
     f = dis.estimate(dis.prepare(g1), dis.prepare(g2));
   } else {
-    const auto net = make_flow_gru(weights, prior_weights);
+    const auto net = make_flow_gru(weights, prior_weights, net_options);
     f = net->estimate(net->prepare(view_of(g1)), net->prepare(view_of(g2)));
   }
   const double ms = ms_since(t0);
@@ -210,9 +216,9 @@ void draw_sparsification(const std::vector<KResult>& results, const std::string&
 }
 
 int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& prior_weights,
-             const fs::path& sparsification, int max_pairs, const std::vector<int>& ks) {
+             const FlowGRUOptions& net_options, const fs::path& sparsification, int max_pairs, const std::vector<int>& ks) {
   cv::setNumThreads(1);
-  const auto owned = make_flow_gru(weights, prior_weights);  // default options: stop rule (0.5 px / 20), one thread
+  const auto owned = make_flow_gru(weights, prior_weights, net_options);  // stop rule (0.5 px / 20), one thread
   FlowGRUNet& net = *owned;
   const std::string network =
       net.prior() ? net.prior()->config().name + " -> " + net.config().name : net.config().name;
@@ -367,6 +373,8 @@ int main(int argc, char** argv) {
     fs::path pair_a, pair_b, out, eval_dir, json, sparsification;
     fs::path weights = FLOWSLAM_FLOW_DEFAULT_WEIGHTS;
     fs::path prior_weights;
+    FlowGRUOptions net_options;  // defaults: stop rule (0.5 px / 20 iterations), one thread
+    net_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
     bool use_dis = false;
     int max_pairs = 0;
     std::vector<int> ks{1, 2, 4, 8};
@@ -389,6 +397,8 @@ int main(int argc, char** argv) {
         weights = next();
       } else if (a == "--prior-weights") {
         prior_weights = next();
+      } else if (a == "--droid-fnet") {
+        net_options.droid_fnet = next();
       } else if (a == "--sparsification") {
         sparsification = next();
       } else if (a == "--max-pairs") {
@@ -408,11 +418,11 @@ int main(int argc, char** argv) {
     }
     if (!pair_a.empty()) {
       if (out.empty()) throw Error("--pair needs --out");
-      return run_pair(pair_a, pair_b, out, weights, prior_weights, use_dis);
+      return run_pair(pair_a, pair_b, out, weights, prior_weights, net_options, use_dis);
     }
     if (!eval_dir.empty()) {
       if (json.empty()) throw Error("--eval needs --json");
-      return run_eval(eval_dir, json, weights, prior_weights, sparsification, max_pairs, ks);
+      return run_eval(eval_dir, json, weights, prior_weights, net_options, sparsification, max_pairs, ks);
     }
     std::cerr << kUsage;
     return 2;

@@ -6,4 +6,5 @@ target_compile_definitions(flowslam_run PRIVATE
   FLOWSLAM_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/models/vocabulary/flowslam_orb_k10_L5.bin")
 install(TARGETS flowslam_run)
 target_compile_definitions(flowslam_run PRIVATE
-  FLOWSLAM_DEFAULT_FLOW_WEIGHTS="${PROJECT_SOURCE_DIR}/models/flow/flowgru_s.safetensors")
+  FLOWSLAM_DEFAULT_FLOW_WEIGHTS="${PROJECT_SOURCE_DIR}/models/flow/flowgru_s.safetensors"
+  FLOWSLAM_DEFAULT_DROID_FNET="${FLOWSLAM_DEFAULT_DATA_DIR}/weights/droid_encoders/droid_fnet.safetensors")

@@ -21,6 +21,9 @@
 #ifndef FLOWSLAM_DEFAULT_FLOW_WEIGHTS
 #define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
 #endif
+#ifndef FLOWSLAM_DEFAULT_DROID_FNET
+#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
+#endif
 
 namespace {
 
@@ -36,6 +39,8 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade, e.g.
                          --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights
                          models/flow/flowgru_s.safetensors)
+  --droid-fnet FILE      DROID's feature encoder, for a --weights network that matches with it (models/flow_droid;
+                         default: ../shared/data/weights/droid_encoders/droid_fnet.safetensors beside the source)
   --settings YAML        ORB-SLAM3 settings file (camera, Camera.newWidth/newHeight, ORBextractor.*)
   --vocabulary FILE      bag-of-words vocabulary: flowslam binary (.fsvoc) or DBoW2 text (ORBvoc.txt)
                          (default: the committed models/vocabulary file)
@@ -78,6 +83,8 @@ int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
   std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS, prior_weights;
+  flowslam::FlowGRUOptions net_options;
+  net_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
   bool threaded = false, quiet = false, loop_closing = true, overlap = true;
   flowslam::RunOptions options;
   for (int i = 1; i < argc; ++i) {
@@ -94,6 +101,7 @@ int main(int argc, char** argv) {
     else if (a == "--flow") flow = value();
     else if (a == "--weights") weights = value();
     else if (a == "--prior-weights") prior_weights = value();
+    else if (a == "--droid-fnet") net_options.droid_fnet = value();
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") threaded = true;
@@ -171,7 +179,7 @@ int main(int argc, char** argv) {
         s = run_with(std::make_shared<flowslam::DisFlow>(
             flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
       } else {
-        s = run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(weights, prior_weights)));
+        s = run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(weights, prior_weights, net_options)));
       }
     }
     if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);

@@ -4,5 +4,6 @@ add_executable(flowslam_study main.cpp)
 target_link_libraries(flowslam_study PRIVATE flowslam::flowslam flowslam_warnings flowslam_timing)  # Table III timings
 target_compile_definitions(flowslam_study PRIVATE
   FLOWSLAM_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/models/vocabulary/flowslam_orb_k10_L5.bin"
-  FLOWSLAM_DEFAULT_FLOW_WEIGHTS="${PROJECT_SOURCE_DIR}/models/flow/flowgru_s.safetensors")
+  FLOWSLAM_DEFAULT_FLOW_WEIGHTS="${PROJECT_SOURCE_DIR}/models/flow/flowgru_s.safetensors"
+  FLOWSLAM_DEFAULT_DROID_FNET="${FLOWSLAM_DEFAULT_DATA_DIR}/weights/droid_encoders/droid_fnet.safetensors")
 install(TARGETS flowslam_study)

@@ -27,6 +27,9 @@
 #ifndef FLOWSLAM_DEFAULT_FLOW_WEIGHTS
 #define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
 #endif
+#ifndef FLOWSLAM_DEFAULT_DROID_FNET
+#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
+#endif
 
 // The three presets (and their DIS-flow variants), explicitly instantiated: every member of each pipeline compiles
 // here once, whether or not this program calls it (issue #6).
@@ -61,6 +64,8 @@ record exists is not run again, so a killed study resumes where it stopped.
   --flow NAME            flow network of the -of presets: flowgru (default, the paper's) or dis (OpenCV DIS)
   --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
   --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade)
+  --droid-fnet FILE      DROID's feature encoder, for a --weights network that matches with it (models/flow_droid;
+                         default: ../shared/data/weights/droid_encoders/droid_fnet.safetensors beside the source)
   --vocabulary FILE      bag-of-words vocabulary (default: the committed models/vocabulary file)
   --threaded             local mapping and loop closing in their own threads (default: sequential, deterministic)
   --runs N               threaded mode: N runs per preset and sequence, averaged (the paper: 3); sequential: 1
@@ -133,6 +138,7 @@ int main(int argc, char** argv) {
   int runs = 1;
   bool runs_given = false, quiet = false, list_only = false;
   study::RunSetup setup;
+  setup.flow_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
   std::string command;
   for (int i = 0; i < argc; ++i) command += (i > 0 ? " " : "") + std::string(i == 0 ? "flowslam_study" : argv[i]);
   for (int i = 1; i < argc; ++i) {
@@ -161,6 +167,7 @@ int main(int argc, char** argv) {
     else if (a == "--flow") flow = value();
     else if (a == "--weights") weights = value();
     else if (a == "--prior-weights") prior_weights = value();
+    else if (a == "--droid-fnet") setup.flow_options.droid_fnet = value();
     else if (a == "--vocabulary") vocabulary = value();
     else if (a == "--threaded") setup.threaded = true;
     else if (a == "--runs") {

@@ -49,6 +49,7 @@ struct RunSetup {
   std::shared_ptr<const flowslam::Vocabulary> vocabulary;
   std::filesystem::path flow_weights;  ///< FlowGRU weights (FlowNet::flowgru)
   std::filesystem::path flow_prior_weights;  ///< optional coarser FlowGRU seeding it (make_flow_gru); empty: none
+  flowslam::FlowGRUOptions flow_options;     ///< the networks' options (droid_fnet: DROID's encoder, where needed)
   FlowNet flow = FlowNet::flowgru;
   bool threaded = false;
   bool loop_closing = true;
@@ -94,7 +95,8 @@ struct RunSetup {
         flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
   }
   return run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(setup.flow_weights,
-                                                                                 setup.flow_prior_weights)));
+                                                                                 setup.flow_prior_weights,
+                                                                                 setup.flow_options)));
 }
 
 /// The record's identity (sequence, preset, flow, mode, run) for a run of `preset` under `setup`.

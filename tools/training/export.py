@@ -136,11 +136,26 @@ def export_cascade_testvector(prior, model, out_dir: str, steps: tuple = (-1, -1
     return path
 
 
-def load_weights(path: str) -> fg.FlowGRU:
+#: DROID's feature encoder as converted in the shared data (s_fine_droid's matcher), relative to the repository root
+DEFAULT_DROID_FNET = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "shared", "data",
+                                  "weights", "droid_encoders", "droid_fnet.safetensors")
+
+
+def config_from(d: dict) -> fg.FlowGRUConfig:
+    return fg.FlowGRUConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+
+
+def make_model(cfg: fg.FlowGRUConfig, droid_fnet: str = DEFAULT_DROID_FNET) -> fg.FlowGRU:
+    """FlowGRU(cfg), with DROID's frozen feature encoder read from `droid_fnet` when cfg.matcher needs it."""
+    if cfg.matcher != "droid_fnet":
+        return fg.FlowGRU(cfg)
+    from droid_fnet import load_droid_fnet
+    return fg.FlowGRU(cfg, load_droid_fnet(droid_fnet))
+
+
+def load_weights(path: str, droid_fnet: str = DEFAULT_DROID_FNET) -> fg.FlowGRU:
     tensors, meta = read_safetensors(path)
-    cfg = fg.FlowGRUConfig(**{k: (tuple(v) if isinstance(v, list) else v)
-                              for k, v in __import__("json").loads(meta["config"]).items()})
-    model = fg.FlowGRU(cfg)
+    model = make_model(config_from(__import__("json").loads(meta["config"])), droid_fnet)
     sd = model.state_dict()
     missing = set(sd) - set(tensors)
     if missing:
@@ -156,15 +171,29 @@ def main():
     ap.add_argument("--check", action="store_true", help="reload the export and compare with the test vector")
     ap.add_argument("--cascade", nargs=2, metavar=("PRIOR", "WEIGHTS"),
                     help="instead: write WEIGHTS' cascade test vector (PRIOR's flow seeds WEIGHTS) into --out-dir")
+    ap.add_argument("--retarget", nargs=2, metavar=("WEIGHTS", "CONFIG"),
+                    help="instead: export WEIGHTS' tensors unchanged under config CONFIG (same tensor set, e.g. "
+                         "s_fine weights as s_fine_droid: another matcher) into --out-dir, with its test vector; "
+                         "with --prior P also its cascade test vector")
+    ap.add_argument("--prior", default=None, help="with --retarget: the cascade's prior network")
     a = ap.parse_args()
     torch.set_num_threads(1)
+    if a.retarget:
+        src = load_weights(a.retarget[0])
+        model = make_model(fg.CONFIGS[a.retarget[1]])
+        model.load_state_dict(src.state_dict())
+        src_step = int(read_safetensors(a.retarget[0])[1].get("step", -1))
+        print("wrote", *export(model, a.out_dir, 0, {"weights_from": f"{a.retarget[0]} (step {src_step})"}))
+        if a.prior:
+            prior_step = int(read_safetensors(a.prior)[1].get("step", -1))
+            print("wrote", export_cascade_testvector(load_weights(a.prior), model, a.out_dir, (prior_step, 0)))
+        return
     if a.cascade:
         steps = tuple(int(read_safetensors(w)[1].get("step", -1)) for w in a.cascade)
         print("wrote", export_cascade_testvector(*(load_weights(w) for w in a.cascade), a.out_dir, steps))
         return
     st = torch.load(a.state, map_location="cpu")
-    cfg = fg.FlowGRUConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in st["cfg"].items()})
-    model = fg.FlowGRU(cfg)
+    model = make_model(config_from(st["cfg"]))
     model.load_state_dict(st["model"])
     w, t = export(model, a.out_dir, st["step"])
     print("wrote", w, t)

@@ -69,6 +69,9 @@ class FlowGRUConfig:
     levels: int = 3
     radius: int = 3
     downsample: int = 2  #: box downsampling of the full-resolution frame before the network
+    #: matching features: "own" = the encoder's fhead; "droid_fnet" = DROID-SLAM's frozen feature encoder (droid_fnet.py),
+    #: L2-normalised like ours; its weights are read at run time from DROID's file, never stored with ours
+    matcher: str = "own"
 
     @property
     def scale(self) -> int:
@@ -92,6 +95,9 @@ CONFIGS = {
     # S widths on the paper's finer 80×60 grid (no input downsampling, 8 px per cell); a 4th pyramid level keeps
     # the lookup's reach in pixels (radius 3 at level 3 = 24 cells = 192 px, as S's level 2 = 12 cells of 16 px).
     "s_fine": FlowGRUConfig(name="flowgru_s_fine", downsample=1, levels=4),
+    # s_fine whose correlation is built from DROID's 128-d fnet features (frozen, trained on TartanAir) instead of
+    # its own 32-d ones; the context/hidden state stays ours. Correlation scale sqrt(feat_dim = 32) as in s_fine.
+    "s_fine_droid": FlowGRUConfig(name="flowgru_s_fine_droid", downsample=1, levels=4, matcher="droid_fnet"),
 }
 
 
@@ -160,16 +166,16 @@ def coords_grid(n: int, h: int, w: int, device=None):
     return torch.stack([xs, ys], 0)[None].expand(n, 2, h, w).contiguous()
 
 
-def corr_volume(f1, f2):
-    """(N,D,h,w)×(N,D,h2,w2) → (N·h·w, 1, h2, w2) = sqrt(D)·f1ᵀf2 (row = source cell i1·w + j1)."""
+def corr_volume(f1, f2, scale: float):
+    """(N,D,h,w)×(N,D,h2,w2) → (N·h·w, 1, h2, w2) = scale·f1ᵀf2 (row = source cell i1·w + j1)."""
     n, d, h, w = f1.shape
     h2, w2 = f2.shape[2:]
     c = torch.matmul(f1.reshape(n, d, h * w).transpose(1, 2), f2.reshape(n, d, h2 * w2))
-    return (c * math.sqrt(d)).reshape(n * h * w, 1, h2, w2)
+    return (c * scale).reshape(n * h * w, 1, h2, w2)
 
 
-def corr_pyramid(f1, f2, levels: int):
-    pyr = [corr_volume(f1, f2)]
+def corr_pyramid(f1, f2, levels: int, scale: float):
+    pyr = [corr_volume(f1, f2, scale)]
     for _ in range(levels - 1):
         pyr.append(F.avg_pool2d(pyr[-1], 2, stride=2))
     return pyr
@@ -276,12 +282,26 @@ def prepare_input(gray_u8, downsample: int):
 
 
 class FlowGRU(nn.Module):
-    def __init__(self, cfg: FlowGRUConfig = CONFIGS["s"]):
+    def __init__(self, cfg: FlowGRUConfig = CONFIGS["s"], matcher: nn.Module | None = None):
+        """`matcher`: the frozen DroidFnet that cfg.matcher == "droid_fnet" needs (droid_fnet.load_droid_fnet)."""
         super().__init__()
         self.cfg = cfg
         self.encoder = Encoder(cfg)
         self.update = UpdateBlock(cfg)
         self.fast_lookup = True  #: training steps use corr_lookup's _WindowLookup path (same values, cheaper backward)
+        if (cfg.matcher == "droid_fnet") != (matcher is not None):
+            raise ValueError(f"{cfg.name}: matcher {cfg.matcher!r} needs a DroidFnet exactly when it is 'droid_fnet'")
+        # Not a registered submodule: DROID's weights stay out of state_dict(), the optimiser and our exports.
+        object.__setattr__(self, "matcher", matcher)
+
+    def features(self, x):
+        """Prepared input → (matching features (N,D,h,w) unit-norm, hidden0, context)."""
+        f, h, inp = self.encoder(x)
+        if self.matcher is not None:
+            with torch.no_grad():
+                f = self.matcher(x)
+                f = f / f.norm(dim=1, keepdim=True).clamp_min(NORM_EPS)
+        return f, h, inp
 
     def forward(self, x1, x2, iters: int = 6, stop_rule: bool = False, trace: dict | None = None,
                 flow_init=None):
@@ -291,9 +311,9 @@ class FlowGRU(nn.Module):
         intermediate tensors for the parity test vector. `flow_init` (N,2,h,w) cells: start the iterations
         there instead of at the null flow (a prior network's flow, see cascade)."""
         cfg = self.cfg
-        f1, h, inp = self.encoder(x1)
-        f2, _, _ = self.encoder(x2)
-        pyr = corr_pyramid(f1, f2, cfg.levels)
+        f1, h, inp = self.features(x1)
+        f2, _, _ = self.features(x2)
+        pyr = corr_pyramid(f1, f2, cfg.levels, math.sqrt(cfg.feat_dim))
         n, _, gh, gw = f1.shape
         coords0 = coords_grid(n, gh, gw, x1.device)
         coords1 = coords0.clone() if flow_init is None else coords0 + flow_init

@@ -38,8 +38,9 @@ def write_safetensors(path: str, tensors: dict, metadata: dict | None = None) ->
     os.replace(tmp, path)
 
 
-def read_safetensors(path: str):
-    """→ (dict name → np.ndarray float32, metadata dict). Validates sizes and offsets."""
+def read_safetensors(path: str, skip_dtypes: tuple = ()):
+    """→ (dict name → np.ndarray float32, metadata dict). Validates sizes and offsets; tensors of a dtype in
+    `skip_dtypes` (e.g. "U8", the test image of DROID's test vectors) are left out instead of refused."""
     with open(path, "rb") as f:
         data = f.read()
     if len(data) < 8:
@@ -52,6 +53,8 @@ def read_safetensors(path: str):
     buf = data[8 + n:]
     out = {}
     for name, info in header.items():
+        if info["dtype"] in skip_dtypes:
+            continue
         if info["dtype"] != "F32":
             raise ValueError(f"{path}: tensor {name}: dtype {info['dtype']} (expected F32)")
         b, e = info["data_offsets"]

@@ -13,12 +13,13 @@ except ImportError:
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import flowgru as fg  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
 
 
 def run(fast: bool, f1, f2, coords, levels: int, radius: int, iters: int):
     f1 = f1.clone().requires_grad_(True)
     f2 = f2.clone().requires_grad_(True)
-    pyr = fg.corr_pyramid(f1, f2, levels)
+    pyr = fg.corr_pyramid(f1, f2, levels, f1.shape[1] ** 0.5)
     sinks = [{} for _ in pyr]
     total, outs = 0.0, []
     for k in range(iters):
@@ -50,6 +51,36 @@ def main() -> int:
         print(f"FAIL: the training lookup differs from grid_sample by {worst:.2e}")
         return 1
     print("the training lookup equals grid_sample's (values and feature gradients)")
+    return check_droid_fnet()
+
+
+def check_droid_fnet() -> int:
+    """droid_fnet.DroidFnet against DROID's test vector (output and stages, ≤ 1e-4; the data README's tolerance)."""
+    from export import DEFAULT_DROID_FNET
+    from droid_fnet import load_droid_fnet
+    from safetensors_io import read_safetensors
+    vec_path = os.path.join(os.path.dirname(DEFAULT_DROID_FNET), "droid_fnet_testvector.safetensors")
+    if not os.path.exists(DEFAULT_DROID_FNET) or not os.path.exists(vec_path):
+        print(f"skipped the DroidFnet check: {os.path.dirname(DEFAULT_DROID_FNET)} is absent")
+        return 0
+    net = load_droid_fnet(DEFAULT_DROID_FNET)
+    vec, _ = read_safetensors(vec_path, skip_dtypes=("U8",))
+    with torch.no_grad():
+        x = torch.from_numpy(vec["input"])
+        stem = F.relu(F.instance_norm(net.conv1(x), eps=1e-5))
+        l1 = net.layer1(stem)
+        l2 = net.layer2(l1)
+        l3 = net.layer3(l2)
+        got = {"intermediate.stem": stem, "intermediate.layer1": l1, "intermediate.layer2": l2,
+               "intermediate.layer3": l3, "output": net.conv2(l3)}
+        # the gray path: a gray image replicated into R, G, B equals the RGB path on that image
+        g = torch.from_numpy(vec["input"][:, 1:2] * 0.224 + 0.456)  # G channel back to g/255
+        gray_ok = (net(2 * g - 1) - net.forward_rgb((g.expand(-1, 3, -1, -1) - net.mean) / net.std)).abs().max().item()
+    worst = max((got[k] - torch.from_numpy(vec[k])).abs().max().item() for k in got)
+    print(f"DroidFnet vs DROID's test vector: max abs diff {worst:.2e}; gray path {gray_ok:.2e}")
+    if worst > 1e-4 or gray_ok > 1e-5:
+        print("FAIL: DroidFnet does not reproduce DROID's encoder")
+        return 1
     return 0
 
 

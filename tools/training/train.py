@@ -31,7 +31,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import flowgru as fg  # noqa: E402
-from export import export, export_cascade_testvector, load_weights  # noqa: E402
+from export import DEFAULT_DROID_FNET, export, export_cascade_testvector, load_weights, make_model  # noqa: E402
 from safetensors_io import read_safetensors  # noqa: E402
 
 HELDOUT_SEED = 7  # training chunk seeds are >= --seed-base (default 1000): never overlap
@@ -343,6 +343,8 @@ def main():
                     help="a frozen coarser FlowGRU export (.safetensors) whose stop-rule flow seeds every training "
                          "and held-out pair (the cascade of FlowGRUNet::set_prior); exports also write the cascade "
                          "test vector")
+    ap.add_argument("--droid-fnet", default=DEFAULT_DROID_FNET,
+                    help="DROID's feature encoder, for configs whose matcher is droid_fnet (s_fine_droid)")
     ap.add_argument("--stop-at", type=int, default=None, help="exit after this global step (smoke runs)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--iters", type=int, default=6, help="fixed K during training")
@@ -374,7 +376,7 @@ def main():
         sys.exit(f"generator not found: {a.render} (build it: see docs/training.md)")
 
     cfg = fg.CONFIGS[a.config]
-    model = fg.FlowGRU(cfg)
+    model = make_model(cfg, a.droid_fnet)
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=a.wd)
     step, next_chunk, wall0 = 0, 0, 0.0
     if os.path.exists(a.state):

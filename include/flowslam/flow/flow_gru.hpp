@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <initializer_list>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -19,6 +20,7 @@
 #include "flowslam/core/error.hpp"
 #include "flowslam/flow/flow_estimator.hpp"
 #include "flowslam/flow/flow_field.hpp"
+#include "flowslam/nn/basic_encoder.hpp"
 #include "flowslam/nn/correlation.hpp"
 #include "flowslam/nn/layers/activations.hpp"
 #include "flowslam/nn/layers/conv2d.hpp"
@@ -44,7 +46,11 @@ struct FlowGRUConfig {
   int levels = 3;
   int radius = 3;
   int downsample = 2;                       ///< box downsampling of the full-resolution frame
+  /// Matching features: "own" (the encoder's fhead) or "droid_fnet" (DROID-SLAM's frozen BasicEncoder fnet, 128-d,
+  /// unit-normalised like ours; its weights come from FlowGRUOptions::droid_fnet, never from our file).
+  std::string matcher = "own";
 
+  [[nodiscard]] bool droid_matcher() const noexcept { return matcher == "droid_fnet"; }
   /// Full-resolution pixels per grid cell (8 · downsample).
   [[nodiscard]] int scale() const noexcept { return 8 * downsample; }
   [[nodiscard]] Index corr_channels() const noexcept { return levels * (2 * radius + 1) * (2 * radius + 1); }
@@ -60,6 +66,9 @@ struct FlowGRUOptions {
   bool stop_rule = true;
   /// Optional pool (not owned) for the kernels; null = the calling thread only (the default).
   ThreadPool* pool = nullptr;
+  /// DROID's feature encoder (`droid_fnet.safetensors` of ../shared/data/weights/droid_encoders), read at
+  /// construction by a network whose config's matcher is "droid_fnet" (models/flow_droid); ignored by the others.
+  std::filesystem::path droid_fnet;
 };
 
 namespace detail {
@@ -127,6 +136,12 @@ inline void upsample_plane(const float* src, Index h, Index w, const std::vector
 /// coarse grid's 16-px cells propagate flow into textureless regions twice as far per GRU step as the 8-px grid.
 /// The confidence, `iterations`, `revisions()` and `flops()` are this network's; `prior()` exposes the coarse one's.
 ///
+/// **DROID's matching features (config matcher "droid_fnet", models/flow_droid).** The correlation is built from
+/// DROID-SLAM's frozen feature encoder (BasicEncoder fnet, 128-d at 1/8, trained on TartanAir) run on the gray input
+/// replicated into R, G, B, unit-normalised per cell; the context and hidden state stay this network's, and the volume
+/// keeps the √feat_dim scale the update block was trained with. DROID's weights are read from
+/// `FlowGRUOptions::droid_fnet` (never stored with ours); the encoder costs about 170 ms per 640×480 frame.
+///
 /// After the first pair of a given size, `prepare(gray, out)` and `estimate(from, to, out)` allocate nothing (all
 /// buffers are members or come from the Workspace); one thread unless a pool is given.
 class FlowGRUNet {
@@ -161,6 +176,12 @@ class FlowGRUNet {
   explicit FlowGRUNet(const SafeTensors& file, FlowGRUOptions options = {}) : options_(options), ws_(options.pool) {
     cfg_ = parse_config(file);
     load(file);
+    if (cfg_.droid_matcher()) {
+      if (options_.droid_fnet.empty())
+        throw Error(file.source() + ": " + cfg_.name + " matches with DROID's feature encoder: give its weights " +
+                    "(FlowGRUOptions::droid_fnet, --droid-fnet ../shared/data/weights/droid_encoders/droid_fnet.safetensors)");
+      matcher_ = BasicEncoder<float>::load(options_.droid_fnet, NormKind::kInstance);
+    }
     revisions_.reserve(static_cast<std::size_t>(std::max(options_.max_iterations, 1)) + 1);
   }
 
@@ -226,15 +247,28 @@ class FlowGRUNet {
     const Index gh = t4_.dimension(1);
     const Index gw = t4_.dimension(2);
     const Index n = gh * gw;
-    fhead_.forward(cview(t4_), out.fmap, ws_);
+    if (matcher_) {  // droid_fnet.py: g = (x + 1)/2 replicated into R, G, B, then (g − mean_c)/std_c
+      ensure_shape(droid_input_, 3, hin, win);
+      for (Index c = 0; c < 3; ++c) {
+        const auto k = static_cast<std::size_t>(c);
+        Eigen::Map<Eigen::ArrayXf>(droid_input_.data() + c * hin * win, hin * win) =
+            ((Eigen::Map<const Eigen::ArrayXf>(input_.data(), hin * win) + 1.0f) * 0.5f - kDroidMeanRgb[k]) / kDroidStdRgb[k];
+      }
+      matcher_->forward(cview(droid_input_), out.fmap, ws_);
+      if (out.fmap.dimension(1) != gh || out.fmap.dimension(2) != gw)
+        throw Error("FlowGRUNet::prepare: DROID's features are not on the " + std::to_string(gw) + "×" + std::to_string(gh) + " grid");
+    } else {
+      fhead_.forward(cview(t4_), out.fmap, ws_);
+    }
     {  // f / max(‖f‖₂, eps) per cell
+      const Index dims = out.fmap.dimension(0);
       norm_.resize(static_cast<std::size_t>(n));
       std::fill(norm_.begin(), norm_.end(), 0.0f);
       float* f = out.fmap.data();
-      for (Index d = 0; d < cfg_.feat_dim; ++d)
+      for (Index d = 0; d < dims; ++d)
         for (Index p = 0; p < n; ++p) norm_[static_cast<std::size_t>(p)] += f[d * n + p] * f[d * n + p];
       for (Index p = 0; p < n; ++p) norm_[static_cast<std::size_t>(p)] = 1.0f / std::max(std::sqrt(norm_[static_cast<std::size_t>(p)]), kNormEps);
-      for (Index d = 0; d < cfg_.feat_dim; ++d)
+      for (Index d = 0; d < dims; ++d)
         for (Index p = 0; p < n; ++p) f[d * n + p] *= norm_[static_cast<std::size_t>(p)];
     }
     chead_.forward(cview(t4_), tc_, ws_);
@@ -315,9 +349,9 @@ class FlowGRUNet {
       h = o[0];
       w = o[1];
     }
-    enc += e4_.flops(h, w) + fhead_.flops(h, w) + chead_.flops(h, w);
+    enc += e4_.flops(h, w) + chead_.flops(h, w) + (matcher_ ? matcher_->flops(h0, w0) : fhead_.flops(h, w));
     const double n = static_cast<double>(h * w);
-    const double corr = 2.0 * n * n * static_cast<double>(cfg_.feat_dim);
+    const double corr = 2.0 * n * n * static_cast<double>(matcher_ ? matcher_->output_dim() : cfg_.feat_dim);
     const double per_pair = zr_ctx_.flops(h, w) + q_dw_ctx_.flops(h, w) + q_pw_ctx_.flops(h, w);
     const double it = menc_corr_.flops(h, w) + menc_flow_.flops(h, w) + menc_out_.flops(h, w) + zr_hm_.flops(h, w) +
                       q_dw_h_.flops(h, w) + q_dw_m_.flops(h, w) + q_pw_hm_.flops(h, w) + head1_.flops(h, w) +
@@ -356,6 +390,11 @@ class FlowGRUNet {
       integer("downsample", cfg.downsample);
       if (const detail::JsonValue* nm = j.find("name"); nm != nullptr && nm->kind == detail::JsonValue::Kind::kString)
         cfg.name = nm->string;
+      if (const detail::JsonValue* mt = j.find("matcher"); mt != nullptr) {
+        if (mt->kind != detail::JsonValue::Kind::kString || (mt->string != "own" && mt->string != "droid_fnet"))
+          throw Error(file.source() + ": config 'matcher' must be \"own\" or \"droid_fnet\"");
+        cfg.matcher = mt->string;
+      }
       if (const detail::JsonValue* wd = j.find("widths"); wd != nullptr) {
         if (wd->kind != detail::JsonValue::Kind::kArray || wd->array.size() != 3)
           throw Error(file.source() + ": config 'widths' must be an array of 3 integers");
@@ -582,11 +621,12 @@ class FlowGRUNet {
   FlowGRUOptions options_;
   Workspace<float> ws_{nullptr};
   long step_ = -1;
-  Conv2d<float> e1_, e2_, e3_, e4_, fhead_, chead_;
+  Conv2d<float> e1_, e2_, e3_, e4_, fhead_, chead_;  // fhead_ unused with DROID's matcher
+  std::optional<BasicEncoder<float>> matcher_;       // DROID's fnet (config matcher "droid_fnet")
   Conv2d<float> menc_corr_, menc_flow_, menc_out_, head1_, head2_;
   Conv2d<float> zr_hm_, zr_ctx_, q_dw_h_, q_dw_m_, q_dw_ctx_, q_pw_hm_, q_pw_ctx_;  // the GRU, split (see load)
   // encoder buffers
-  Tensor3<float> input_, t1_, t2_, t3_, t4_, tc_;
+  Tensor3<float> input_, t1_, t2_, t3_, t4_, tc_, droid_input_;
   std::vector<float> norm_;
   // pair buffers
   CorrPyramid<float> pyramid_;
