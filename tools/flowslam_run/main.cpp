@@ -9,10 +9,9 @@
 #include <optional>
 #include <string>
 
-#include "flowslam/io/camera_factory.hpp"
+#include "../flowslam_study/study_runner.hpp"  // run_preset: the presets built as flowslam_study builds them
 #include "flowslam/io/dataset/open_dataset.hpp"
 #include "flowslam/io/trajectory.hpp"
-#include "flowslam/pipeline/presets.hpp"
 #include "flowslam/pipeline/runner.hpp"
 
 #ifndef FLOWSLAM_DEFAULT_VOCABULARY
@@ -134,54 +133,27 @@ int main(int argc, char** argv) {
     else usage_error("more than one dataset given");
   }
   if (!dataset_path) usage_error("no dataset given");
-  if (preset != "orbslam3" && preset != "orbslam3-of" && preset != "orbslam3-of-u") {
+  if (!flowslam_study::parse_preset(preset)) {
     usage_error("unknown preset '" + preset + "' (available: orbslam3, orbslam3-of, orbslam3-of-u)");
   }
-  if (flow != "flowgru" && flow != "dis") usage_error("unknown --flow '" + flow + "' (available: flowgru, dis)");
+  if (!flowslam_study::parse_flow(flow)) usage_error("unknown --flow '" + flow + "' (available: flowgru, dis)");
   options.progress = !quiet;
   try {
     const auto dataset = flowslam::open_dataset(*dataset_path, format,
                                                 settings ? std::optional<std::filesystem::path>(*settings) : std::nullopt);
     for (const auto& w : dataset.warnings()) std::fprintf(stderr, "flowslam_run: %s\n", w.c_str());
-    const flowslam::CameraCalibration& calib = dataset.camera();
-    const flowslam::AnyCamera camera = flowslam::make_camera(calib);
-    flowslam::SlamConfig config;
-    config.fps = calib.fps;
-    config.scheduling = threaded ? flowslam::Scheduling::threaded : flowslam::Scheduling::sequential;
-    config.loop_closing = loop_closing;
-    const auto voc = load_vocabulary(vocabulary);
-    const cv::Size input(calib.width, calib.height);
-    flowslam::RunSummary s;
-    if (preset == "orbslam3") {
-      flowslam::OrbMatchingConfig orb;
-      orb.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
-      flowslam::OrbSlam3 slam(camera, voc, config, flowslam::OrbMatching(orb), {}, {}, input);
-      s = flowslam::run_sequence(slam, dataset, options);
-    } else {
-      // The flow presets (issue #6): FlowAssociation<Net> with the paper's 7-inlier tracking threshold; the level-0
-      // extractor keeps the settings' feature budget and FAST thresholds.
-      const flowslam::SlamConfig flow_config = flowslam::flow_variant_config(config);
-      flowslam::FlowAssociationConfig fa;
-      fa.extractor = flowslam::OrbExtractorConfig::from(dataset.settings().orb);
-      fa.extractor.n_levels = 1;
-      fa.overlap_extraction = overlap;
-      const auto run_with = [&]<class Net>(std::shared_ptr<Net> net) {
-        if (preset == "orbslam3-of") {
-          flowslam::OrbSlam3OFWith<Net> slam(camera, voc, flow_config, flowslam::FlowAssociation<Net>(net, fa), {}, {},
-                                             input);
-          return flowslam::run_sequence(slam, dataset, options);
-        }
-        flowslam::OrbSlam3OFUWith<Net> slam(camera, voc, flow_config, flowslam::FlowAssociation<Net>(net, fa), {}, {},
-                                            input);
-        return flowslam::run_sequence(slam, dataset, options);
-      };
-      if (flow == "dis") {
-        s = run_with(std::make_shared<flowslam::DisFlow>(
-            flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
-      } else {
-        s = run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(weights, prior_weights, net_options)));
-      }
-    }
+    // The same construction as every run of flowslam_study (study_runner.hpp, run_preset).
+    flowslam_study::RunSetup setup;
+    setup.vocabulary = load_vocabulary(vocabulary);
+    setup.flow_weights = weights;
+    setup.flow_prior_weights = prior_weights;
+    setup.flow_options = net_options;
+    setup.flow = *flowslam_study::parse_flow(flow);
+    setup.threaded = threaded;
+    setup.loop_closing = loop_closing;
+    setup.overlap_extraction = overlap;
+    setup.options = options;
+    const flowslam::RunSummary s = flowslam_study::run_preset(*flowslam_study::parse_preset(preset), dataset, setup);
     if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);
     if (kf_out) flowslam::write_trajectory(*kf_out, s.keyframe_trajectory, flowslam::TrajectoryFormat::tum);
     const std::string summary =

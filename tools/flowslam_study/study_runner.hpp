@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// flowslam_study: a preset by name run on a dataset, suite sequences rendered into a cache (shared with flowslam_demo).
+// flowslam_study: a preset by name run on a dataset, suite sequences rendered into a cache (shared with flowslam_demo;
+// flowslam_run builds its system with run_preset too).
 #pragma once
 
 #include <chrono>
