@@ -74,7 +74,11 @@ std::string weights_path() {
 }
 
 FlowGRUNet& net() {
-  static FlowGRUNet n{fs::path(weights_path())};
+  static FlowGRUNet n{fs::path(weights_path()), [] {
+                        FlowGRUOptions o;  // DROID's encoder, read only by a network that matches with it
+                        o.droid_fnet = data_root() / "weights" / "droid_encoders" / "droid_fnet.safetensors";
+                        return o;
+                      }()};
   return n;
 }
 

@@ -43,7 +43,9 @@ constexpr const char* kUsage = R"(usage:
          16-bit flow PNGs, valid = third channel). Runs FlowGRU (the default network, stop rule), OpenCV DIS
          (PRESET_MEDIUM) and pyramidal LK at FAST corners in the same process, one thread each, and writes the
          JSON {"pairs": {"1": {"epe", "fl3", "epe_top25_confidence", "dis_medium_epe", "corners_within_2px",
-         "lk_corners_within_2px", "ms_per_pair"}, ...}, "details": {...}} (docs/flow.md).
+         "lk_corners_within_2px", "ms_per_pair"}, ...}, "details": {...}} (docs/flow.md). details.per_k also holds
+         grid_oracle_corners_within_2px: the corners within 2 px of the true flow averaged over the network's cells
+         and upsampled bilinearly, the most a flow on that grid can reach.
 --weights      FlowGRU safetensors (default: the source tree's models/flow/flowgru_s.safetensors)
 --prior-weights P   a coarser FlowGRU whose flow seeds the --weights network's iterations (a cascade, e.g.
                --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
@@ -140,6 +142,7 @@ struct KResult {
   double epe_sum = 0, dis_sum = 0, zero_sum = 0;
   double n_valid = 0, fl3 = 0, dis_fl3 = 0;
   double corners = 0, corners_ok = 0, lk_ok = 0;
+  double oracle_ok = 0;  ///< corners the grid oracle (run_eval) puts within 2 px
   std::vector<double> ms_stream, ms_cold, ms_dis, ms_lk, cpu_ms_stream;
   double iterations_sum = 0;
   std::vector<PixelStat> pixels;
@@ -272,6 +275,8 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
       r.ms_dis.push_back(ms_since(t0));
       const std::size_t n = f.plane();
       const int w = f.width;
+      const int cell = net.config().scale();
+      cv::Mat cell_sum(gt.rows / cell, gt.cols / cell, CV_32FC3, cv::Scalar::all(0));  // Σu, Σv, count per grid cell
       for (int y = 0; y < gt.rows; ++y) {
         const auto* row = gt.ptr<cv::Vec3w>(y);  // OpenCV order: valid, v, u
         for (int x = 0; x < gt.cols; ++x) {
@@ -288,8 +293,19 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
           r.dis_fl3 += ed > 3.0f ? 1 : 0;
           r.n_valid += 1;
           r.pixels.push_back({f.confidence[p] * f.confidence[n + p], e});
+          if (y / cell < cell_sum.rows && x / cell < cell_sum.cols) cell_sum.at<cv::Vec3f>(y / cell, x / cell) += cv::Vec3f(u, v, 1.0f);
         }
       }
+      // The grid oracle: the true flow averaged over each of the network's cells, upsampled as the network upsamples
+      // (bilinear, align_corners = False, as cv::resize INTER_LINEAR). Its corner figure is the most any flow on this
+      // grid can reach with bilinear upsampling.
+      cv::Mat oracle(cell_sum.size(), CV_32FC2);
+      for (int cy = 0; cy < cell_sum.rows; ++cy)
+        for (int cx = 0; cx < cell_sum.cols; ++cx) {
+          const cv::Vec3f c = cell_sum.at<cv::Vec3f>(cy, cx);
+          oracle.at<cv::Vec2f>(cy, cx) = c[2] > 0 ? cv::Vec2f(c[0] / c[2], c[1] / c[2]) : cv::Vec2f(0, 0);
+        }
+      cv::resize(oracle, oracle, gt.size(), 0, 0, cv::INTER_LINEAR);
       // FAST corners (threshold 10, NMS, 1000 strongest) in the source frame; LK window 21, 3 levels.
       t0 = Clock::now();
       std::vector<cv::KeyPoint> kps;
@@ -313,16 +329,18 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
         r.corners += 1;
         const Vec2f fl = f.flow_at(Vec2f(p0[c].x, p0[c].y));
         if (std::hypot(fl.x() - u, fl.y() - v) < 2.0f) r.corners_ok += 1;
+        const cv::Vec2f o = oracle.at<cv::Vec2f>(y, x);
+        if (std::hypot(o[0] - u, o[1] - v) < 2.0f) r.oracle_ok += 1;
         if (status[c] != 0 && std::hypot(p1[c].x - p0[c].x - u, p1[c].y - p0[c].y - v) < 2.0f) r.lk_ok += 1;
       }
       ++r.pairs;
     }
     finish_sparsification(r);
-    std::printf("k=%d: %d pairs  EPE %.2f (DIS-medium %.2f, zero %.2f)  fl3 %.3f  top25%% %.2f  corners<2px %.3f (LK %.3f)"
+    std::printf("k=%d: %d pairs  EPE %.2f (DIS-medium %.2f, zero %.2f)  fl3 %.3f  top25%% %.2f  corners<2px %.3f (LK %.3f, grid oracle %.3f)"
                 "  %.1f ms/pair (CPU %.1f, cold %.1f, DIS %.1f, LK %.1f)  %.2f iterations\n",
                 k, r.pairs, r.epe_sum / r.n_valid, r.dis_sum / r.n_valid, r.zero_sum / r.n_valid, r.fl3 / r.n_valid,
                 r.epe_top25, r.corners_ok / std::max(1.0, r.corners), r.lk_ok / std::max(1.0, r.corners),
-                median(r.ms_stream), median(r.cpu_ms_stream), median(r.ms_cold), median(r.ms_dis), median(r.ms_lk), r.iterations_sum / r.pairs);
+                r.oracle_ok / std::max(1.0, r.corners), median(r.ms_stream), median(r.cpu_ms_stream), median(r.ms_cold), median(r.ms_dis), median(r.ms_lk), r.iterations_sum / r.pairs);
     std::fflush(stdout);
     results.push_back(std::move(r));
   }
@@ -352,7 +370,8 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
        << ", \"corners\": " << static_cast<long long>(r.corners) << ", \"zero_flow_epe\": " << r.zero_sum / r.n_valid
        << ", \"dis_medium_fl3\": " << r.dis_fl3 / r.n_valid << ", \"mean_iterations\": " << r.iterations_sum / r.pairs
        << ", \"cpu_ms_per_pair\": " << median(r.cpu_ms_stream) << ", \"ms_per_pair_cold\": " << median(r.ms_cold) << ", \"dis_ms_per_pair\": " << median(r.ms_dis)
-       << ", \"lk_ms_per_pair\": " << median(r.ms_lk) << ", \"sparsification_epe_top_pct\": [";
+       << ", \"lk_ms_per_pair\": " << median(r.ms_lk)
+       << ", \"grid_oracle_corners_within_2px\": " << r.oracle_ok / std::max(1.0, r.corners) << ", \"sparsification_epe_top_pct\": [";
     for (std::size_t x = 0; x < r.sparsification.size(); ++x) js << (x ? ", " : "") << r.sparsification[x];
     js << "]}" << (q + 1 < results.size() ? "," : "") << "\n";
   }
