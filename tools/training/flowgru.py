@@ -98,6 +98,9 @@ CONFIGS = {
     # s_fine whose correlation is built from DROID's 128-d fnet features (frozen, trained on TartanAir) instead of
     # its own 32-d ones; the context/hidden state stays ours. Correlation scale sqrt(feat_dim = 32) as in s_fine.
     "s_fine_droid": FlowGRUConfig(name="flowgru_s_fine_droid", downsample=1, levels=4, matcher="droid_fnet"),
+    # S with DROID's features (on S's 320×240 input: a 40×30 grid of 128-d features); measured, not shipped
+    # (models/flow_droid/MODEL_CARD.md).
+    "s_droid": FlowGRUConfig(name="flowgru_s_droid", matcher="droid_fnet"),
 }
 
 
