@@ -50,10 +50,10 @@ struct FlowGRUConfig {
   /// unit-normalised like ours; its weights come from FlowGRUOptions::droid_fnet, never from our file).
   std::string matcher = "own";
 
-  [[nodiscard]] bool droid_matcher() const noexcept { return matcher == "droid_fnet"; }
   /// Full-resolution pixels per grid cell (8 · downsample).
   [[nodiscard]] int scale() const noexcept { return 8 * downsample; }
   [[nodiscard]] Index corr_channels() const noexcept { return levels * (2 * radius + 1) * (2 * radius + 1); }
+  [[nodiscard]] bool droid_matcher() const noexcept { return matcher == "droid_fnet"; }
 };
 
 /// Inference settings of FlowGRUNet.
