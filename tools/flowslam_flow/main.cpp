@@ -45,7 +45,8 @@ constexpr const char* kUsage = R"(usage:
          JSON {"pairs": {"1": {"epe", "fl3", "epe_top25_confidence", "dis_medium_epe", "corners_within_2px",
          "lk_corners_within_2px", "ms_per_pair"}, ...}, "details": {...}} (docs/flow.md). details.per_k also holds
          grid_oracle_corners_within_2px: the corners within 2 px of the true flow averaged over the network's cells
-         and upsampled bilinearly, the most a flow on that grid can reach.
+         and upsampled bilinearly: what a network that got every cell's mean flow right would reach (not a bound:
+         a cell value other than the mean can fit a given corner better).
 --weights      FlowGRU safetensors (default: the source tree's models/flow/flowgru_s.safetensors)
 --prior-weights P   a coarser FlowGRU whose flow seeds the --weights network's iterations (a cascade, e.g.
                --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
@@ -297,8 +298,8 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
         }
       }
       // The grid oracle: the true flow averaged over each of the network's cells, upsampled as the network upsamples
-      // (bilinear, align_corners = False, as cv::resize INTER_LINEAR). Its corner figure is the most any flow on this
-      // grid can reach with bilinear upsampling.
+      // (bilinear, align_corners = False, as cv::resize INTER_LINEAR): the corner figure of a network that got every
+      // cell's mean flow right (not an upper bound: another cell value can fit a given corner better).
       cv::Mat oracle(cell_sum.size(), CV_32FC2);
       for (int cy = 0; cy < cell_sum.rows; ++cy)
         for (int cx = 0; cx < cell_sum.cols; ++cx) {
