@@ -20,9 +20,6 @@
 #ifndef FLOWSLAM_DEFAULT_FLOW_WEIGHTS
 #define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
 #endif
-#ifndef FLOWSLAM_DEFAULT_DROID_FNET
-#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
-#endif
 
 namespace {
 
@@ -81,11 +78,12 @@ void write_text(const std::string& path, const std::string& text) {
 int main(int argc, char** argv) {
   std::optional<std::string> dataset_path, settings, out, kf_out, json, csv;
   std::string format = "auto", preset = "orbslam3", vocabulary = FLOWSLAM_DEFAULT_VOCABULARY;
-  std::string flow = "flowgru", weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS, prior_weights;
-  flowslam::FlowGRUOptions net_options;
-  net_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
-  bool threaded = false, quiet = false, loop_closing = true, overlap = true;
-  flowslam::RunOptions options;
+  std::string flow = "flowgru";
+  bool quiet = false;
+  // What the run is built from: the same construction as every run of flowslam_study (study_runner.hpp, run_preset).
+  flowslam_study::RunSetup setup;
+  setup.flow_weights = FLOWSLAM_DEFAULT_FLOW_WEIGHTS;
+  flowslam::RunOptions& options = setup.options;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -98,14 +96,14 @@ int main(int argc, char** argv) {
     } else if (a == "--format") format = value();
     else if (a == "--preset") preset = value();
     else if (a == "--flow") flow = value();
-    else if (a == "--weights") weights = value();
-    else if (a == "--prior-weights") prior_weights = value();
-    else if (a == "--droid-fnet") net_options.droid_fnet = value();
+    else if (a == "--weights") setup.flow_weights = value();
+    else if (a == "--prior-weights") setup.flow_prior_weights = value();
+    else if (a == "--droid-fnet") setup.flow_options.droid_fnet = value();
     else if (a == "--settings") settings = value();
     else if (a == "--vocabulary") vocabulary = value();
-    else if (a == "--threaded") threaded = true;
-    else if (a == "--no-loop-closing") loop_closing = false;
-    else if (a == "--no-overlap") overlap = false;
+    else if (a == "--threaded") setup.threaded = true;
+    else if (a == "--no-loop-closing") setup.loop_closing = false;
+    else if (a == "--no-overlap") setup.overlap_extraction = false;
     else if (a == "--realtime") options.realtime = true;
     else if (a == "--quiet") quiet = true;
     else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));
@@ -142,17 +140,8 @@ int main(int argc, char** argv) {
     const auto dataset = flowslam::open_dataset(*dataset_path, format,
                                                 settings ? std::optional<std::filesystem::path>(*settings) : std::nullopt);
     for (const auto& w : dataset.warnings()) std::fprintf(stderr, "flowslam_run: %s\n", w.c_str());
-    // The same construction as every run of flowslam_study (study_runner.hpp, run_preset).
-    flowslam_study::RunSetup setup;
     setup.vocabulary = load_vocabulary(vocabulary);
-    setup.flow_weights = weights;
-    setup.flow_prior_weights = prior_weights;
-    setup.flow_options = net_options;
     setup.flow = *flowslam_study::parse_flow(flow);
-    setup.threaded = threaded;
-    setup.loop_closing = loop_closing;
-    setup.overlap_extraction = overlap;
-    setup.options = options;
     const flowslam::RunSummary s = flowslam_study::run_preset(*flowslam_study::parse_preset(preset), dataset, setup);
     if (out) flowslam::write_trajectory(*out, s.trajectory, flowslam::TrajectoryFormat::tum);
     if (kf_out) flowslam::write_trajectory(*kf_out, s.keyframe_trajectory, flowslam::TrajectoryFormat::tum);

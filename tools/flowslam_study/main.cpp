@@ -27,9 +27,6 @@
 #ifndef FLOWSLAM_DEFAULT_FLOW_WEIGHTS
 #define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
 #endif
-#ifndef FLOWSLAM_DEFAULT_DROID_FNET
-#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
-#endif
 
 // The three presets (and their DIS-flow variants), explicitly instantiated: every member of each pipeline compiles
 // here once, whether or not this program calls it (issue #6).
@@ -138,7 +135,6 @@ int main(int argc, char** argv) {
   int runs = 1;
   bool runs_given = false, quiet = false, list_only = false;
   study::RunSetup setup;
-  setup.flow_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
   std::string command;
   for (int i = 0; i < argc; ++i) command += (i > 0 ? " " : "") + std::string(i == 0 ? "flowslam_study" : argv[i]);
   for (int i = 1; i < argc; ++i) {

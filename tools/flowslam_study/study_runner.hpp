@@ -19,6 +19,11 @@
 #include "flowslam/sim/sim.hpp"
 #include "study_tables.hpp"
 
+// The programs' CMake definition: DROID's encoder in the shared data beside the source tree.
+#ifndef FLOWSLAM_DEFAULT_DROID_FNET
+#define FLOWSLAM_DEFAULT_DROID_FNET "../shared/data/weights/droid_encoders/droid_fnet.safetensors"
+#endif
+
 namespace flowslam_study {
 
 enum class Preset { orbslam3, orbslam3_of, orbslam3_of_u };
@@ -45,12 +50,19 @@ enum class FlowNet { flowgru, dis };
   return std::nullopt;
 }
 
+/// FlowGRU's default options, with DROID's encoder at its default place (read only by a network that matches with it).
+[[nodiscard]] inline flowslam::FlowGRUOptions default_flow_options() {
+  flowslam::FlowGRUOptions o;
+  o.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
+  return o;
+}
+
 /// What every run of a study shares.
 struct RunSetup {
   std::shared_ptr<const flowslam::Vocabulary> vocabulary;
   std::filesystem::path flow_weights;  ///< FlowGRU weights (FlowNet::flowgru)
   std::filesystem::path flow_prior_weights;  ///< optional coarser FlowGRU seeding it (make_flow_gru); empty: none
-  flowslam::FlowGRUOptions flow_options;     ///< the networks' options (droid_fnet: DROID's encoder, where needed)
+  flowslam::FlowGRUOptions flow_options = default_flow_options();  ///< the networks' options (droid_fnet, where needed)
   FlowNet flow = FlowNet::flowgru;
   bool threaded = false;
   bool loop_closing = true;
