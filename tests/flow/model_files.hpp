@@ -33,6 +33,12 @@ struct ModelFiles {
 inline std::filesystem::path droid_fnet() {
   return ::flowslam::testing::data_root() / "weights" / "droid_encoders" / "droid_fnet.safetensors";
 }
+/// True (after a Catch2 WARN naming the file) when `m` needs DROID's encoder and the shared data lacks it.
+inline bool droid_fnet_absent(const ModelFiles& m) {
+  if (!m.droid || std::filesystem::exists(droid_fnet())) return false;
+  WARN("SKIPPED: " << m.name << " needs DROID's encoder " << droid_fnet().string() << ", which is absent");
+  return true;
+}
 /// The options a model's network needs: DROID's encoder for a `droid` model.
 inline FlowGRUOptions options_for(const ModelFiles& m) {
   FlowGRUOptions o;
@@ -82,11 +88,7 @@ inline std::optional<std::pair<SafeTensors, SafeTensors>> load_model_files(const
                      << (model).name << "_testvector.safetensors");                                          \
     return;                                                                                                  \
   }                                                                                                          \
-  if ((model).droid && !std::filesystem::exists(::flowslam::flow_test::droid_fnet())) {                      \
-    WARN("SKIPPED: " << (model).name << " needs DROID's encoder "                                            \
-                     << ::flowslam::flow_test::droid_fnet().string() << ", which is absent");                \
-    return;                                                                                                  \
-  }                                                                                                          \
+  if (::flowslam::flow_test::droid_fnet_absent(model)) return;                                                \
   auto& var = *var##_opt
 
 /// The same for the default network (models/flow/flowgru_s).

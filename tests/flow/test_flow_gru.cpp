@@ -232,10 +232,7 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
     WARN("SKIPPED: " << fine.folder().string() << ": the FlowGRU-S / fine exports or the cascade test vector are absent");
     return;
   }
-  if (fine.droid && !std::filesystem::exists(flow_test::droid_fnet())) {
-    WARN("SKIPPED: " << fine.name << " needs DROID's encoder " << flow_test::droid_fnet().string() << ", which is absent");
-    return;
-  }
+  if (flow_test::droid_fnet_absent(fine)) return;
   const SafeTensors vec = SafeTensors::load(vec_path);
   const SafeTensors coarse_weights = SafeTensors::load(coarse.weights());
   const SafeTensors fine_weights = SafeTensors::load(fine.weights());
