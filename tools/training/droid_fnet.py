@@ -65,15 +65,14 @@ class DroidFnet(nn.Module):
 
 def load_droid_fnet(path: str) -> DroidFnet:
     """Reads droid_fnet.safetensors (DROID's parameter names; layerK.B.downsample.0 → our `down`), frozen, eval."""
-    tensors, _ = read_safetensors(path)
+    tensors = {name.replace("downsample.0", "down"): t for name, t in read_safetensors(path)[0].items()}
     net = DroidFnet()
     own = net.state_dict()
-    for name, t in tensors.items():
-        key = name.replace("downsample.0", "down")
+    for key, t in tensors.items():
         if key not in own or tuple(own[key].shape) != tuple(t.shape):
-            raise ValueError(f"{path}: tensor {name} {tuple(t.shape)} does not fit DroidFnet")
+            raise ValueError(f"{path}: tensor {key} {tuple(t.shape)} does not fit DroidFnet")
         own[key] = torch.from_numpy(t.copy())
-    missing = [k for k in own if k not in {n.replace("downsample.0", "down") for n in tensors} and k not in ("mean", "std")]
+    missing = [k for k in own if k not in tensors and k not in ("mean", "std")]
     if missing:
         raise ValueError(f"{path}: missing tensors {missing}")
     net.load_state_dict(own)
