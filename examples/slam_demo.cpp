@@ -54,7 +54,7 @@ std::filesystem::path default_flow_weights() {
 }
 
 constexpr const char* kUsage =
-    "usage: flowslam_demo [--out DIR] [--frames N] [--flow flowgru|dis] [--weights FILE] [--vocabulary FILE]\n"
+    "usage: flowslam_demo [--out DIR] [--frames N] [--flow flowgru|dis|oracle] [--weights FILE] [--vocabulary FILE]\n"
     "                     [--presets orbslam3,orbslam3-of,orbslam3-of-u]\n";
 
 }  // namespace
@@ -122,7 +122,8 @@ int main(int argc, char** argv) {
                 "path), sequential, committed vocabulary%s\n\n",
                 presets.size(), frames, spec.fps, path,
                 setup.flow == study::FlowNet::flowgru ? ", flow presets with the committed FlowGRU weights"
-                                                      : ", flow presets with OpenCV DIS");
+                : setup.flow == study::FlowNet::dis   ? ", flow presets with OpenCV DIS"
+                                                      : ", flow presets with the sequence's exact flow (oracle)");
     std::vector<study::RunRecord> records;
     std::vector<std::string> systems;
     std::vector<cv::Mat> plots;

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests: the flow presets end to end (FlowAssociation<DisFlow> with uniform and learned-confidence weighting) beside
-// OrbSlam3, on the first frames of the synthetic tartan-like easy_00 rendered in memory.
+// OrbSlam3, on the first frames of the synthetic tartan-like easy_00 rendered in memory; OF with the oracle flow.
 // Ceres (through presets.hpp) pulls in glog, whose CHECK replaces Catch2's: include it first, then Catch2.
 #include "flowslam/pipeline/presets.hpp"
 #undef CHECK
@@ -22,6 +22,7 @@
 #include "flowslam/eval/evaluate.hpp"
 #include "flowslam/features/vocabulary.hpp"
 #include "flowslam/io/camera_factory.hpp"
+#include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/sim/sequence.hpp"
 #include "flowslam/sim/suites.hpp"
 #include "flowslam/sim/writer.hpp"
@@ -89,13 +90,20 @@ struct Figures {
   std::size_t after_init = 0, tracked_after = 0, keyframes_made = 0, maps = 0, map_points = 0;
   double ate_t = -1.0, path = 0.0, seconds = 0.0;
   double below_one = 0.0;  ///< fraction of the keyframes' point observations with a confidence < 1
+  double mean_matches = 0.0;  ///< frame-to-frame (or frame-to-keyframe) matches per tracked frame after the first two
 };
 
 template <class S>
 Figures run(S& slam, const Segment& seg) {
   Figures f;
   const auto t0 = std::chrono::steady_clock::now();
-  for (std::size_t i = 0; i < seg.images.size(); ++i) f.keyframes_made += slam.track(seg.images[i], seg.stamps[i]).keyframe;
+  int tracked = 0;
+  for (std::size_t i = 0; i < seg.images.size(); ++i) {
+    const TrackResult r = slam.track(seg.images[i], seg.stamps[i]);
+    f.keyframes_made += r.keyframe;
+    if (i >= 2 && r.state == TrackingState::ok) f.mean_matches += r.matches, ++tracked;
+  }
+  if (tracked > 0) f.mean_matches /= tracked;
   slam.shutdown();
   f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   f.init_frame = slam.init_frame();
@@ -242,4 +250,29 @@ TEMPLATE_TEST_CASE("the three presets relocalize after a kidnap to an earlier pl
     CHECK((again->translation() - first->translation()).norm() < 0.02 * est_path);
   }
   CHECK(compared >= 5);
+}
+
+TEST_CASE("OF with the oracle flow (sim::OracleFlow) on easy_00: every frame tracked, more matches than with DIS",
+          "[frontend][presets][oracle][integration]") {
+  // The ablation of flowslam_study --flow oracle: the association fed the sequence's exact flow.
+  const Segment& seg = easy_00();
+  SlamConfig config = flow_variant_config();
+  config.fps = seg.fps;
+  sim::SequenceSpec spec = sim::sequence_spec("easy_00");
+  spec.frames = kFrames;
+  OrbSlam3OFWith<sim::OracleFlow> oracle(make_camera(seg.calibration), vocabulary(), config,
+                                         FlowAssociation<sim::OracleFlow>(std::make_shared<sim::OracleFlow>(spec)));
+  const Figures f = run(oracle, seg);
+  auto with_dis = make_slam<OrbSlam3OFWith<DisFlow>>(seg);
+  const Figures d = run(*with_dis, seg);
+  WARN("oracle: init " << f.init_frame.value_or(-1) << ", tracked " << f.tracked_after << "/" << f.after_init
+                       << ", maps " << f.maps << ", ATE_T " << f.ate_t << " m over " << f.path << " m, mean matches "
+                       << f.mean_matches << " (DIS ultrafast " << d.mean_matches << ")");
+  REQUIRE(f.init_frame);
+  CHECK(*f.init_frame <= 5);
+  CHECK(f.tracked_after == f.after_init);
+  CHECK(f.maps == 1);
+  CHECK(f.mean_matches > d.mean_matches);
+  REQUIRE(f.path > 0.0);
+  CHECK(f.ate_t < 0.002 * f.path);
 }

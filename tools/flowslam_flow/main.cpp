@@ -22,6 +22,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video.hpp>
 
+#include "flowslam/features/orb_extractor.hpp"
 #include "flowslam/flow/dis_flow.hpp"
 #include "flowslam/flow/flow_gru.hpp"
 
@@ -46,7 +47,10 @@ constexpr const char* kUsage = R"(usage:
          "lk_corners_within_2px", "ms_per_pair"}, ...}, "details": {...}} (docs/flow.md). details.per_k also holds
          grid_oracle_corners_within_2px: the corners within 2 px of the true flow averaged over the network's cells
          and upsampled bilinearly: what a network that got every cell's mean flow right would reach (not a bound:
-         a cell value other than the mean can fit a given corner better).
+         a cell value other than the mean can fit a given corner better), and "association": the paper's rule at
+         the association's own keypoints (ORB-SLAM3's level-0 FAST, 1000): the fraction of them re-detected within
+         2 px of their true position (the most any flow can match), matched by the network's flow, and matched
+         correctly (the chosen keypoint within 2 px of the true position), with DIS's correct fraction beside it.
 --weights      FlowGRU safetensors (default: the source tree's models/flow/flowgru_s.safetensors)
 --prior-weights P   a coarser FlowGRU whose flow seeds the --weights network's iterations (a cascade, e.g.
                --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
@@ -144,6 +148,9 @@ struct KResult {
   double n_valid = 0, fl3 = 0, dis_fl3 = 0;
   double corners = 0, corners_ok = 0, lk_ok = 0;
   double oracle_ok = 0;  ///< corners the grid oracle (run_eval) puts within 2 px
+  /// The association's own keypoints (ORB-SLAM3's level-0 FAST, 1000, FlowAssociation's extractor) and the paper's
+  /// rule (closest target keypoint within 2 px of the predicted position), see association_figures.
+  double assoc_keypoints = 0, assoc_redetected = 0, assoc_matched = 0, assoc_correct = 0, assoc_dis_correct = 0;
   std::vector<double> ms_stream, ms_cold, ms_dis, ms_lk, cpu_ms_stream;
   double iterations_sum = 0;
   std::vector<PixelStat> pixels;
@@ -219,6 +226,38 @@ void draw_sparsification(const std::vector<KResult>& results, const std::string&
   if (!cv::imwrite(out.string(), img)) throw Error(out.string() + ": cannot write");
 }
 
+/// The paper's association rule at the association's keypoints: for each source keypoint with a true flow, the
+/// target keypoint closest to p + flow within 2 px (none: not visible). `redetected`: a target keypoint lies within
+/// 2 px of the true position p + flow_gt (what a perfect flow can match: the rule's ceiling); `matched`: the
+/// network's flow finds a keypoint; `correct`: that keypoint is also within 2 px of the true position; `dis_correct`:
+/// the same for DIS. One-to-one resolution is left out (it only removes matches).
+void association_figures(const std::vector<Keypoint>& source, const std::vector<Keypoint>& target, const cv::Mat& gt,
+                         const FlowField& f, const FlowField& fd, KResult& r) {
+  const auto closest = [&](const Vec2f& q) -> const Keypoint* {
+    const Keypoint* best = nullptr;
+    float best_d = 2.0f;
+    for (const Keypoint& t : target) {
+      const float d = (t.pt - q).norm();
+      if (d < best_d) best_d = d, best = &t;
+    }
+    return best;
+  };
+  const auto near_truth = [](const Keypoint* k, const Vec2f& truth) { return k && (k->pt - truth).norm() < 2.0f; };
+  for (const Keypoint& kp : source) {
+    const int x = static_cast<int>(std::lround(kp.pt.x())), y = static_cast<int>(std::lround(kp.pt.y()));
+    const cv::Vec3w g = gt.at<cv::Vec3w>(y, x);  // OpenCV order: valid, v, u
+    if (g[0] == 0) continue;
+    const Vec2f truth = kp.pt + Vec2f((static_cast<float>(g[2]) - 32768.0f) / 64.0f,
+                                      (static_cast<float>(g[1]) - 32768.0f) / 64.0f);
+    r.assoc_keypoints += 1;
+    r.assoc_redetected += closest(truth) != nullptr ? 1 : 0;
+    const Keypoint* net = closest(kp.pt + f.flow_at(kp.pt));
+    r.assoc_matched += net != nullptr ? 1 : 0;
+    r.assoc_correct += near_truth(net, truth) ? 1 : 0;
+    r.assoc_dis_correct += near_truth(closest(kp.pt + fd.flow_at(kp.pt)), truth) ? 1 : 0;
+  }
+}
+
 int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& prior_weights,
              const FlowGRUOptions& net_options, const fs::path& sparsification, int max_pairs, const std::vector<int>& ks) {
   cv::setNumThreads(1);
@@ -239,6 +278,7 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
   };
   FlowField f, fd;
   FlowGRUNet::FrameFeatures fa, fb;
+  OrbExtractor association_extractor(OrbExtractorConfig::original_resolution_only(1000));  // FlowAssociation's
   for (const int k : ks) {
     const fs::path kdir = dir / "flow_gt" / ("k" + std::to_string(k));
     if (!fs::is_directory(kdir)) throw Error(kdir.string() + ": no such folder");
@@ -334,6 +374,8 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
         if (std::hypot(o[0] - u, o[1] - v) < 2.0f) r.oracle_ok += 1;
         if (status[c] != 0 && std::hypot(p1[c].x - p0[c].x - u, p1[c].y - p0[c].y - v) < 2.0f) r.lk_ok += 1;
       }
+      association_figures(association_extractor.extract(g1).keypoints, association_extractor.extract(g2).keypoints, gt,
+                          f, fd, r);
       ++r.pairs;
     }
     finish_sparsification(r);
@@ -342,6 +384,11 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
                 k, r.pairs, r.epe_sum / r.n_valid, r.dis_sum / r.n_valid, r.zero_sum / r.n_valid, r.fl3 / r.n_valid,
                 r.epe_top25, r.corners_ok / std::max(1.0, r.corners), r.lk_ok / std::max(1.0, r.corners),
                 r.oracle_ok / std::max(1.0, r.corners), median(r.ms_stream), median(r.cpu_ms_stream), median(r.ms_cold), median(r.ms_dis), median(r.ms_lk), r.iterations_sum / r.pairs);
+    const double na = std::max(1.0, r.assoc_keypoints);
+    std::printf("     association (level-0 FAST, 2-px rule): %.0f keypoints/pair, re-detected %.3f, matched %.3f, "
+                "correct %.3f (DIS %.3f)\n",
+                r.assoc_keypoints / std::max(1, r.pairs), r.assoc_redetected / na, r.assoc_matched / na,
+                r.assoc_correct / na, r.assoc_dis_correct / na);
     std::fflush(stdout);
     results.push_back(std::move(r));
   }
@@ -372,7 +419,12 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
        << ", \"dis_medium_fl3\": " << r.dis_fl3 / r.n_valid << ", \"mean_iterations\": " << r.iterations_sum / r.pairs
        << ", \"cpu_ms_per_pair\": " << median(r.cpu_ms_stream) << ", \"ms_per_pair_cold\": " << median(r.ms_cold) << ", \"dis_ms_per_pair\": " << median(r.ms_dis)
        << ", \"lk_ms_per_pair\": " << median(r.ms_lk)
-       << ", \"grid_oracle_corners_within_2px\": " << r.oracle_ok / std::max(1.0, r.corners) << ", \"sparsification_epe_top_pct\": [";
+       << ", \"grid_oracle_corners_within_2px\": " << r.oracle_ok / std::max(1.0, r.corners);
+    const double na = std::max(1.0, r.assoc_keypoints);
+    js << ", \"association\": {\"keypoints\": " << static_cast<long long>(r.assoc_keypoints)
+       << ", \"redetected_within_2px\": " << r.assoc_redetected / na << ", \"matched\": " << r.assoc_matched / na
+       << ", \"correct\": " << r.assoc_correct / na << ", \"dis_medium_correct\": " << r.assoc_dis_correct / na << "}"
+       << ", \"sparsification_epe_top_pct\": [";
     for (std::size_t x = 0; x < r.sparsification.size(); ++x) js << (x ? ", " : "") << r.sparsification[x];
     js << "]}" << (q + 1 < results.size() ? "," : "") << "\n";
   }

@@ -16,6 +16,7 @@
 #include "flowslam/io/dataset/open_dataset.hpp"
 #include "flowslam/pipeline/presets.hpp"
 #include "flowslam/pipeline/runner.hpp"
+#include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/sim/sim.hpp"
 #include "study_tables.hpp"
 
@@ -27,7 +28,9 @@
 namespace flowslam_study {
 
 enum class Preset { orbslam3, orbslam3_of, orbslam3_of_u };
-enum class FlowNet { flowgru, dis };
+/// The -of presets' flow: the paper's network, OpenCV DIS (a classical peer), or the synthetic sequence's exact flow
+/// (sim::OracleFlow, an ablation: what the association reaches with a perfect network).
+enum class FlowNet { flowgru, dis, oracle };
 
 /// "orbslam3", "orbslam3-of", "orbslam3-of-u" (flowslam_run's --preset names).
 [[nodiscard]] inline std::string_view preset_name(Preset p) {
@@ -43,10 +46,17 @@ enum class FlowNet { flowgru, dis };
     if (preset_name(p) == s) return p;
   return std::nullopt;
 }
-[[nodiscard]] inline std::string_view flow_name(FlowNet f) { return f == FlowNet::dis ? "dis" : "flowgru"; }
+[[nodiscard]] inline std::string_view flow_name(FlowNet f) {
+  switch (f) {
+    case FlowNet::flowgru: return "flowgru";
+    case FlowNet::dis: return "dis";
+    case FlowNet::oracle: return "oracle";
+  }
+  return "?";
+}
 [[nodiscard]] inline std::optional<FlowNet> parse_flow(std::string_view s) {
-  if (s == "flowgru") return FlowNet::flowgru;
-  if (s == "dis") return FlowNet::dis;
+  for (const FlowNet f : {FlowNet::flowgru, FlowNet::dis, FlowNet::oracle})
+    if (flow_name(f) == s) return f;
   return std::nullopt;
 }
 
@@ -106,6 +116,18 @@ struct RunSetup {
   if (setup.flow == FlowNet::dis) {
     return run_with(std::make_shared<flowslam::DisFlow>(
         flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
+  }
+  if (setup.flow == FlowNet::oracle) {
+    std::optional<flowslam::sim::SequenceSpec> spec = flowslam::sim::read_sequence_spec(dataset.root());
+    if (!spec) {
+      throw flowslam::Error("--flow oracle needs a synthetic suite sequence (a folder whose sequence.yaml names it, "
+                            "as flowslam_render and flowslam_study write it); '" + dataset.root().string() +
+                            "' is not one");
+    }
+    if (setup.options.faults.kidnap_at >= 0) {
+      throw flowslam::Error("--flow oracle follows the frames in order: it cannot be combined with a kidnap");
+    }
+    return run_with(std::make_shared<flowslam::sim::OracleFlow>(std::move(*spec)));
   }
   return run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(setup.flow_weights,
                                                                                  setup.flow_prior_weights,

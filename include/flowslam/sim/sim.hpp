@@ -6,6 +6,7 @@
 #include "flowslam/sim/ground_truth.hpp"
 #include "flowslam/sim/motion.hpp"
 #include "flowslam/sim/npy.hpp"
+#include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/sim/path.hpp"
 #include "flowslam/sim/random.hpp"
 #include "flowslam/sim/renderer.hpp"
