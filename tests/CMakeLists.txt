@@ -16,7 +16,9 @@ function(flowslam_add_test name)
   target_compile_definitions(${name} PRIVATE
     FLOWSLAM_DEFAULT_DATA_DIR="${FLOWSLAM_DEFAULT_DATA_DIR}"
     FLOWSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  catch_discover_tests(${name} PROPERTIES ENVIRONMENT "FLOWSLAM_BINARY_DIR=${PROJECT_BINARY_DIR}")
+  # -w NoTests: a discovered name that matches no test case (e.g. one cut at a ";", CMake's list separator) fails
+  # instead of passing with "No tests ran".
+  catch_discover_tests(${name} EXTRA_ARGS -w NoTests PROPERTIES ENVIRONMENT "FLOWSLAM_BINARY_DIR=${PROJECT_BINARY_DIR}")
 endfunction()
 
 # One folder per module; FLOWSLAM_TEST_MODULES selects a subset (e.g. -DFLOWSLAM_TEST_MODULES="eval;io").

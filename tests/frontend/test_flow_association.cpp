@@ -198,7 +198,7 @@ TEST_CASE("match_by_flow is one-to-one: the closest prediction keeps a keypoint,
   CHECK(m0[0].distance == Approx(1.2f));
 }
 
-TEST_CASE("match_by_flow: the confidence is the flow's at the source keypoint; usable and accept filter",
+TEST_CASE("match_by_flow: the confidence is the flow's at the source keypoint, usable and accept filter",
           "[frontend][flow]") {
   // Confidence ramps (x / 640, y / 480); the flow moves by (+100, +50), so source and target confidences differ.
   const FlowField flow = constant_flow(640, 480, 100.0f, 50.0f);

@@ -97,7 +97,7 @@ class MapBuilder {
 
 }  // namespace
 
-TEST_CASE("Map: keyframes and points get consecutive ids; add_keyframe sizes the per-keypoint vectors", "[map]") {
+TEST_CASE("Map: keyframes and points get consecutive ids, add_keyframe sizes the per-keypoint vectors", "[map]") {
   Map map(3);
   CHECK(map.id() == 3);
   CHECK(map.first_keyframe() == kNone);
@@ -131,7 +131,7 @@ TEST_CASE("Map: keyframes and points get consecutive ids; add_keyframe sizes the
   }
 }
 
-TEST_CASE("Map: add and erase observations; a point left with <= 2 observations is bad", "[map]") {
+TEST_CASE("Map: add and erase observations, a point left with <= 2 observations is bad", "[map]") {
   MapBuilder b;
   const KeyFrameId k0 = b.add_keyframe(Vec3d(0, 0, 0));
   const KeyFrameId k1 = b.add_keyframe(Vec3d(1, 0, 0));

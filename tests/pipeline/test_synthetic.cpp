@@ -207,7 +207,7 @@ TEST_CASE("OrbSlam3 sequential mode is deterministic: two runs on 60 frames give
   CHECK(a->with_map([](const Map& m) { return m.num_points(); }) == b->with_map([](const Map& m) { return m.num_points(); }));
 }
 
-TEST_CASE("OrbSlam3 threaded mode: initializes, tracks, shuts down cleanly; reset() then a second run works",
+TEST_CASE("OrbSlam3 threaded mode: initializes, tracks, shuts down cleanly, reset() then a second run works",
           "[pipeline][synthetic][threaded]") {
   const SimSegment& seg = sim_segment("easy_00", 100);
   const auto images = head(seg.images, 60);
@@ -389,7 +389,7 @@ const BadInputRun& bad_input_run() {
 
 }  // namespace
 
-TEST_CASE("OrbSlam3 bad input: refused with a clear message and the state unchanged; tracking continues",
+TEST_CASE("OrbSlam3 bad input: refused with a clear message and the state unchanged, tracking continues",
           "[pipeline][synthetic][bad-input]") {
   const BadInputRun& b = bad_input_run();
   // Before any image: refused too, the state stays no_images_yet.

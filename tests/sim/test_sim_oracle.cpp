@@ -73,7 +73,7 @@ TEST_CASE("oracle flow: the exact flow where it is defined, no flow elsewhere, f
   }
 }
 
-TEST_CASE("read_sequence_spec: a rendering's sequence.yaml gives back its spec; other folders give none",
+TEST_CASE("read_sequence_spec: a rendering's sequence.yaml gives back its spec, other folders give none",
           "[sim][oracle]") {
   const std::filesystem::path tmp = flowslam::testing::fresh_temp_dir("oracle_spec");
   sim::SequenceSpec spec = simtest::small(sim::sequence_spec("easy_02"), 160, 120, 64);

@@ -132,7 +132,7 @@ TEST_CASE("GT flow: warping the next frame by the flow reproduces the current on
   }
 }
 
-TEST_CASE("GT flow between any two frames; forward-backward consistent, 0 and never NaN where invalid", "[sim][flow]") {
+TEST_CASE("GT flow between any two frames: forward-backward consistent, 0 and never NaN where invalid", "[sim][flow]") {
   auto spec = simtest::clean(simtest::small(sim::sequence_spec("easy_01"), 160, 120));
   sim::SequenceGenerator gen(spec);
   const sim::FlowGt f = gen.flow(30, 34), bwd = gen.flow(34, 30);

@@ -28,7 +28,7 @@
 #define FLOWSLAM_DEFAULT_FLOW_WEIGHTS "models/flow/flowgru_s.safetensors"
 #endif
 
-// The three presets (and their DIS-flow variants), explicitly instantiated: every member of each pipeline compiles
+// The three presets (and their DIS-flow and oracle-flow variants), explicitly instantiated: every member of each pipeline compiles
 // here once, whether or not this program calls it (issue #6).
 template class flowslam::Slam<flowslam::OrbMatching, flowslam::PyramidLevelWeighting, flowslam::CeresBackend>;
 template class flowslam::Slam<flowslam::FlowAssociation<flowslam::FlowGRUNet>, flowslam::UniformWeighting,
@@ -39,6 +39,10 @@ template class flowslam::Slam<flowslam::FlowAssociation<flowslam::DisFlow>, flow
                               flowslam::CeresBackend>;
 template class flowslam::Slam<flowslam::FlowAssociation<flowslam::DisFlow>, flowslam::LearnedConfidenceWeighting,
                               flowslam::CeresBackend>;
+template class flowslam::Slam<flowslam::FlowAssociation<flowslam::sim::OracleFlow>, flowslam::UniformWeighting,
+                              flowslam::CeresBackend>;
+template class flowslam::Slam<flowslam::FlowAssociation<flowslam::sim::OracleFlow>,
+                              flowslam::LearnedConfidenceWeighting, flowslam::CeresBackend>;
 
 namespace {
 
