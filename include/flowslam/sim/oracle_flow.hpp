@@ -23,8 +23,8 @@ namespace sim {
 
 /// The spec of a suite sequence rendered into `dir` (flowslam_render, flowslam_study's cache): its sequence.yaml
 /// names the sequence (`Sim.name`) and holds its seed, frame count, camera and texture size, as write_sequence writes
-/// them; every other field is the suite's. nullopt when `dir` has
-/// no sequence.yaml or the file does not name a suite sequence (a real dataset).
+/// them; every other field is the suite's. nullopt when `dir` has no sequence.yaml or the file has no `Sim.name` (a
+/// real dataset); an Error when it names a sequence no suite has.
 [[nodiscard]] inline std::optional<SequenceSpec> read_sequence_spec(const std::filesystem::path& dir) {
   const std::filesystem::path yaml = dir / "sequence.yaml";
   std::error_code ec;
