@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: BSD-3-Clause
 # Installs the Debian (bookworm) packages flowslam builds against, only those that are missing.
-# Runs apt-get directly as root, through sudo otherwise. Training tools (tools/training) also need python3-torch:
-# pass --training to add it.
+# Runs apt-get directly as root, through sudo otherwise. Training tools (tools/training) also need python3-torch,
+# and opencv-doc's example photographs serve as textures (train.py --texture-dir): pass --training to add them.
 set -euo pipefail
 packages=(cmake ninja-build g++ pkg-config libeigen3-dev libceres-dev libopencv-dev catch2 libbenchmark-dev)
-if [[ "${1:-}" == "--training" ]]; then packages+=(python3-torch python3-numpy); fi
+if [[ "${1:-}" == "--training" ]]; then packages+=(python3-torch python3-numpy opencv-doc); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -281,3 +281,41 @@ TEST_CASE("training pairs: homography, layered and scene crops have correct flow
   while (idx >> name >> n) total += n;
   CHECK(total == 6);
 }
+
+TEST_CASE("training pairs with photographs as textures: the flow stays exact, the textures change, none: unchanged",
+          "[sim][training]") {
+  sim::TrainingPairOptions o;
+  o.crop_width = 96;
+  o.crop_height = 64;
+  o.texture_size = 64;
+  o.seed = 11;
+  sim::TrainingPairGenerator plain(o);
+  // Two "photographs": smoothed noise at two scales (a file-free stand-in for load_texture_folder's images).
+  for (const double sigma : {1.5, 4.0}) {
+    cv::Mat photo(64, 64, CV_32F);
+    cv::randu(photo, 0.0f, 1.0f);
+    cv::GaussianBlur(photo, photo, cv::Size(0, 0), sigma);
+    cv::normalize(photo, photo, 0.0, 1.0, cv::NORM_MINMAX);
+    o.image_textures.push_back(photo);
+  }
+  o.image_texture_fraction = 1.0;
+  sim::TrainingPairGenerator with_photos(o);
+  std::set<int> sources;
+  int changed = 0;
+  for (int k = 0; k < 40 && sources.size() < 3; ++k) {
+    const sim::TrainingPair p = with_photos.pair(k);
+    if (sources.count(p.source)) continue;
+    sources.insert(p.source);
+    INFO("source " << p.source);
+    const double mae = simtest::masked_mae(p.image1, simtest::warp_back(p.image2, p.flow), p.mask);
+    CHECK(mae < (p.source == 2 ? 8.0 : 4.0));
+    changed += simtest::mat_hash(p.image1) != simtest::mat_hash(plain.pair(k).image1) ? 1 : 0;
+  }
+  CHECK(sources.size() == 3);
+  CHECK(changed >= 2);  // homography and layered pairs are textured by a photograph every time
+  // Without photographs the options' new field changes nothing.
+  sim::TrainingPairOptions none = o;
+  none.image_textures.clear();
+  sim::TrainingPairGenerator again(none);
+  for (int k = 0; k < 6; ++k) CHECK(simtest::mat_hash(again.pair(k).image2) == simtest::mat_hash(plain.pair(k).image2));
+}

@@ -29,7 +29,7 @@ const char* kUsage =
     "       flowslam_render (--sequence NAME | --suite SUITE) --stats [--stride K] [--gap K]   (JSON on stdout)\n"
     "       flowslam_render --contact-sheet FILE.png [--suite SUITE]\n"
     "       flowslam_render --training-pairs DIR [--pairs N] [--per-shard M] [--crop WxH] [--seed S]\n"
-    "options: --texture-dir DIR  use the images of DIR as extra textures\n"
+    "options: --texture-dir DIR  use the images below DIR (recursively) as extra textures, also for --training-pairs\n"
     "         --quiet            no progress bar\n";
 
 struct Args {
@@ -196,6 +196,7 @@ int main(int argc, char** argv) {
       o.crop_width = a.crop_w;
       o.crop_height = a.crop_h;
       o.seed = a.seed.value_or(1);
+      if (a.texture_dir) o.image_textures = sim::load_texture_folder(*a.texture_dir, o.texture_size);
       const Progress prog("training pairs", a.quiet);
       o.progress = [&](int d, int t) { prog(d, t); };
       sim::write_training_shards(*a.training_pairs, o);

@@ -114,6 +114,8 @@ class Producer(threading.Thread):
             shutil.rmtree(tmp, ignore_errors=True)
             cmd = ["nice", "-n", "5", a.render, "--training-pairs", tmp, "--pairs", str(a.chunk), "--per-shard",
                    str(a.chunk), "--crop", a.crop, "--seed", str(a.seed_base + idx), "--quiet"]
+            if a.texture_dir:
+                cmd += ["--texture-dir", a.texture_dir]
             r = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             if r.returncode != 0:
                 self.failures += 1
@@ -357,6 +359,10 @@ def main():
     ap.add_argument("--w-conf", type=float, default=0.2)
     ap.add_argument("--clip", type=float, default=1.0)
     ap.add_argument("--crop", default="384x288", help="generator crop (full resolution)")
+    ap.add_argument("--texture-dir", default="",
+                    help="photographs for the generator's textures (flowslam_render --texture-dir, e.g. "
+                         "/usr/share/doc/opencv-doc/examples/data from Debian's opencv-doc); the held-out set keeps "
+                         "the procedural textures")
     ap.add_argument("--chunk", type=int, default=64, help="pairs per generator call")
     ap.add_argument("--buffer", type=int, default=1024, help="replay buffer size (pairs)")
     ap.add_argument("--reuse", type=float, default=6.0, help="samples drawn per produced pair before the next chunk")

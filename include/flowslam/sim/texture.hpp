@@ -291,11 +291,12 @@ inline float smoothstep(float e0, float e1, float x) noexcept {
   return f;
 }
 
-/// Every readable image (png, jpg, jpeg, bmp, tif) in a folder, sorted by name, as textures.
+/// Every readable image (png, jpg, jpeg, bmp, tif) in a folder and its subfolders, sorted by path, as textures.
 [[nodiscard]] inline std::vector<cv::Mat> load_texture_folder(const std::filesystem::path& dir, int size) {
   if (!std::filesystem::is_directory(dir)) throw Error("load_texture_folder: not a folder: " + dir.string());
   std::vector<std::filesystem::path> files;
-  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
     std::string ext = e.path().extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
     if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff")

@@ -46,6 +46,12 @@ struct TrainingPairOptions {
   double frac_layered = 0.25;      ///< share of layered pairs (rest: rendered scenes)
   int pairs_per_scene = 16;        ///< rendered pairs drawn from one random scene before building another
   int texture_size = 256;
+  /// Optional photographs (CV_32F in [0, 1], texture_size × texture_size, e.g. load_texture_folder): with them a
+  /// homography or layered texture is a photograph with probability image_texture_fraction, and the rendered scenes
+  /// use them as SceneParams::image_textures. Without them the pairs are bit-identical to a generator without the
+  /// field (no random number is drawn for the choice).
+  std::vector<cv::Mat> image_textures;
+  double image_texture_fraction = 0.5;
   std::function<void(int, int)> progress;
 };
 
@@ -66,6 +72,14 @@ class TrainingPairGenerator {
   [[nodiscard]] cv::Mat random_texture(Rng& rng, int size) const {
     static constexpr TextureKind kinds[] = {TextureKind::noise, TextureKind::stone, TextureKind::bricks, TextureKind::tiles,
                                             TextureKind::wood, TextureKind::foliage, TextureKind::grass, TextureKind::concrete};
+    if (!opt_.image_textures.empty() && rng.uniform() < opt_.image_texture_fraction) {
+      const cv::Mat& photo =
+          opt_.image_textures[static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(opt_.image_textures.size()) - 1))];
+      if (photo.rows == size && photo.cols == size) return photo.clone();
+      cv::Mat t;
+      cv::resize(photo, t, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+      return t;
+    }
     cv::Mat t = make_texture(kinds[rng.uniform_int(0, 7)], size, rng.next());
     return t;
   }
@@ -206,6 +220,7 @@ class TrainingPairGenerator {
       SequenceSpec s = all[static_cast<std::size_t>(srng.uniform_int(0, static_cast<int>(all.size()) - 1))];
       s.seed = srng.next();
       s.scene.texture_size = opt_.texture_size;
+      s.scene.image_textures = opt_.image_textures;
       s.scene.dynamic_objects = srng.uniform() < 0.3 ? 3 : 0;
       s.camera.width = opt_.crop_width;
       s.camera.height = opt_.crop_height;
