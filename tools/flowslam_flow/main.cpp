@@ -22,7 +22,9 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video.hpp>
 
+#include "flowslam/features/feature_grid.hpp"
 #include "flowslam/features/orb_extractor.hpp"
+#include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/flow/dis_flow.hpp"
 #include "flowslam/flow/flow_gru.hpp"
 
@@ -227,22 +229,18 @@ void draw_sparsification(const std::vector<KResult>& results, const std::string&
 }
 
 /// The paper's association rule at the association's keypoints: for each source keypoint with a true flow, the
-/// target keypoint closest to p + flow within 2 px (none: not visible). `redetected`: a target keypoint lies within
-/// 2 px of the true position p + flow_gt (what a perfect flow can match: the rule's ceiling); `matched`: the
-/// network's flow finds a keypoint; `correct`: that keypoint is also within 2 px of the true position; `dis_correct`:
-/// the same for DIS. One-to-one resolution is left out (it only removes matches).
+/// target keypoint closest to p + flow within 2 px (none: not visible; the rule's own search, closest_keypoint).
+/// `redetected`: a target keypoint lies within 2 px of the true position p + flow_gt (what a perfect flow can match:
+/// the rule's ceiling); `matched`: the network's flow finds a keypoint; `correct`: that keypoint is also within 2 px
+/// of the true position; `dis_correct`: the same for DIS. One-to-one resolution is left out (it only removes
+/// matches).
 void association_figures(const std::vector<Keypoint>& source, const std::vector<Keypoint>& target, const cv::Mat& gt,
                          const FlowField& f, const FlowField& fd, KResult& r) {
-  const auto closest = [&](const Vec2f& q) -> const Keypoint* {
-    const Keypoint* best = nullptr;
-    float best_d = 2.0f;
-    for (const Keypoint& t : target) {
-      const float d = (t.pt - q).norm();
-      if (d < best_d) best_d = d, best = &t;
-    }
-    return best;
+  const FeatureGrid grid(ImageBounds::from_size(gt.cols, gt.rows), target);
+  const auto closest = [&](const Vec2f& q) { return closest_keypoint(grid, target, q, 2.0f); };
+  const auto near_truth = [&](int k, const Vec2f& truth) {
+    return k >= 0 && (target[static_cast<std::size_t>(k)].pt - truth).norm() < 2.0f;
   };
-  const auto near_truth = [](const Keypoint* k, const Vec2f& truth) { return k && (k->pt - truth).norm() < 2.0f; };
   for (const Keypoint& kp : source) {
     const int x = static_cast<int>(std::lround(kp.pt.x())), y = static_cast<int>(std::lround(kp.pt.y()));
     const cv::Vec3w g = gt.at<cv::Vec3w>(y, x);  // OpenCV order: valid, v, u
@@ -250,9 +248,9 @@ void association_figures(const std::vector<Keypoint>& source, const std::vector<
     const Vec2f truth = kp.pt + Vec2f((static_cast<float>(g[2]) - 32768.0f) / 64.0f,
                                       (static_cast<float>(g[1]) - 32768.0f) / 64.0f);
     r.assoc_keypoints += 1;
-    r.assoc_redetected += closest(truth) != nullptr ? 1 : 0;
-    const Keypoint* net = closest(kp.pt + f.flow_at(kp.pt));
-    r.assoc_matched += net != nullptr ? 1 : 0;
+    r.assoc_redetected += closest(truth) >= 0 ? 1 : 0;
+    const int net = closest(kp.pt + f.flow_at(kp.pt));
+    r.assoc_matched += net >= 0 ? 1 : 0;
     r.assoc_correct += near_truth(net, truth) ? 1 : 0;
     r.assoc_dis_correct += near_truth(closest(kp.pt + fd.flow_at(kp.pt)), truth) ? 1 : 0;
   }

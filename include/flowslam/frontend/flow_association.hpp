@@ -44,6 +44,32 @@ struct FlowMatch {
   Vec2f confidence = Vec2f::Ones();
 };
 
+/// The keypoint closest to `q` and closer than `radius` px (Euclidean, strict as GetFeaturesInArea's window) among
+/// those with `usable(j)`, or -1; of equally close keypoints the first in grid order. `keypoints` are the positions
+/// `grid` was built on. The candidate search of match_by_flow; `distance2`, when given, receives the squared distance.
+template <class Usable>
+[[nodiscard]] int closest_keypoint(const FeatureGrid& grid, std::span<const Keypoint> keypoints, const Vec2f& q,
+                                   float radius, Usable&& usable, float* distance2 = nullptr) {
+  int best = -1;
+  float best_d2 = std::numeric_limits<float>::max();
+  const float r2 = radius * radius;
+  for (const std::size_t j : grid.features_in_area(q.x(), q.y(), radius)) {
+    if (!usable(j)) continue;
+    const float d2 = (keypoints[j].pt - q).squaredNorm();
+    if (d2 < r2 && d2 < best_d2) {  // strict: the first of equally close keypoints (grid order) stays
+      best_d2 = d2;
+      best = static_cast<int>(j);
+    }
+  }
+  if (distance2 != nullptr) *distance2 = best_d2;
+  return best;
+}
+/// closest_keypoint over every keypoint.
+[[nodiscard]] inline int closest_keypoint(const FeatureGrid& grid, std::span<const Keypoint> keypoints, const Vec2f& q,
+                                          float radius) {
+  return closest_keypoint(grid, keypoints, q, radius, [](std::size_t) { return true; });
+}
+
 /// The paper's association rule (Cioffi & Scaramuzza, §III; spec §12): the source keypoint at p is predicted at
 /// p + flow(p) in the target and matched to the closest target keypoint closer than `radius` px (Euclidean, strict
 /// as GetFeaturesInArea's window), else it is not visible in the target. One-to-one: when several sources pick the
@@ -67,7 +93,6 @@ template <class Usable, class Accept>
                 " keypoints, the target has " + std::to_string(target_keypoints.size()));
   }
   std::vector<FlowMatch> best_of_target(target_keypoints.size());  // target = -1: unclaimed
-  const float r2 = radius * radius;
   for (std::size_t k = 0; k < sources.size(); ++k) {
     const Vec2f& p = source_points[k];
     const Vec2f q = p + flow.flow_at(p);
@@ -75,16 +100,8 @@ template <class Usable, class Accept>
           q.y() < static_cast<float>(flow.height))) {
       continue;  // NaN flow or out of the image: not visible
     }
-    int best = -1;
-    float best_d2 = std::numeric_limits<float>::max();
-    for (const std::size_t j : target_grid.features_in_area(q.x(), q.y(), radius)) {
-      if (!usable(j)) continue;
-      const float d2 = (target_keypoints[j].pt - q).squaredNorm();
-      if (d2 < r2 && d2 < best_d2) {  // strict: the first of equally close keypoints (grid order) stays
-        best_d2 = d2;
-        best = static_cast<int>(j);
-      }
-    }
+    float best_d2 = 0.0f;
+    const int best = closest_keypoint(target_grid, target_keypoints, q, radius, usable, &best_d2);
     if (best < 0 || !accept(sources[k], best)) continue;
     FlowMatch& slot = best_of_target[static_cast<std::size_t>(best)];
     const float d = std::sqrt(best_d2);
