@@ -266,6 +266,53 @@ TEST_CASE("optimize_pose follows the configured schedule", "[backend][pose]") {
   CHECK(early.outlier.size() == 200);
 }
 
+TEST_CASE("The χ² gate weighs the residual with information ⊙ gate_factor, the cost with information alone",
+          "[backend][pose][ba][gate]") {
+  // 60 exact matches at information 0.5 (OF-U's c = 0.5) and one displaced by 3 px along x: its χ² is 0.5·9 = 4.5
+  // under g2o's chi2 (an inlier at 5.991) and 9 with gate_factor 2 = 1/c (an outlier, as OF's gate in pixels).
+  const PinholeRadtan camera = euroc_camera();
+  const CeresBackend backend;
+  const PoseScene s = make_pose_scene(camera, 61, 0.0, true, 5u);
+  const auto problem_with = [&](const Vec2d& gate) {
+    PoseProblem p;
+    p.T_cam_world = s.problem.T_cam_world;
+    for (std::size_t i = 0; i < s.problem.size(); ++i) {
+      const Vec2d exact = camera.project(s.T_true * s.problem.points_world[i]);
+      p.add(s.problem.points_world[i], exact + (i == 0 ? Vec2d(3.0, 0.0) : Vec2d::Zero()), Vec2d::Constant(0.5), gate);
+    }
+    return p;
+  };
+  PoseProblem weighted = problem_with(Vec2d::Ones());
+  PoseProblem gated = problem_with(Vec2d::Constant(2.0));
+  CHECK(backend.optimize_pose(camera, weighted) == 61);
+  CHECK_FALSE(weighted.outlier[0]);
+  CHECK(backend.optimize_pose(camera, gated) == 60);
+  CHECK(gated.outlier[0]);
+  CHECK(centre_error(gated.T_cam_world, s.T_true) < 1e-3);
+  CHECK(centre_error(weighted.T_cam_world, s.T_true) < 0.02);
+  // A problem filled without add (gate_factor empty) gets g2o's chi2.
+  PoseProblem bare = problem_with(Vec2d::Constant(2.0));
+  bare.gate_factor.clear();
+  CHECK(backend.optimize_pose(camera, bare) == 61);
+
+  // bundle_adjust reports χ² = Σ gate_factor_a · information_a · r_a²: twice g2o's chi2 with factor 2.
+  BundleProblem bundle;
+  bundle.add_pose(s.T_true, true);
+  bundle.add_point(s.problem.points_world[0]);
+  const Vec2d pixel = camera.project(s.T_true * s.problem.points_world[0]) + Vec2d(3.0, 1.0);
+  bundle.observations.push_back({.pose = 0, .point = 0, .pixel = pixel, .information = Vec2d::Constant(0.5)});
+  bundle.observations.push_back(
+      {.pose = 0, .point = 0, .pixel = pixel, .information = Vec2d::Constant(0.5), .gate_factor = Vec2d(2.0, 4.0)});
+  BundleConfig no_iterations;
+  no_iterations.iterations = 0;
+  const BundleResult result = backend.bundle_adjust(camera, bundle, no_iterations);
+  REQUIRE(result.chi2.size() == 2);
+  CHECK(result.chi2[0] == Approx(0.5 * 10.0));
+  CHECK_FALSE(result.outlier[0]);
+  CHECK(result.chi2[1] == Approx(0.5 * (2.0 * 9.0 + 4.0 * 1.0)));
+  CHECK(result.outlier[1]);
+}
+
 TEST_CASE("bundle_adjust converges to the truth with two poses fixed (noise-free)", "[backend][ba]") {
   const PinholeRadtan camera = euroc_camera();
   BundleScene s = make_bundle_scene(camera, 2, 0.0, 0.0, 1u);

@@ -17,6 +17,7 @@
 #include "flowslam/flow/dis_flow.hpp"
 #include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/geometry/camera/pinhole_radtan.hpp"
+#include "flowslam/pipeline/optimization.hpp"
 #include "flowslam/pipeline/weighting.hpp"
 
 using namespace flowslam;
@@ -518,4 +519,20 @@ TEST_CASE("UniformWeighting and LearnedConfidenceWeighting: information and the 
   CHECK_FALSE(strict.may_triangulate(Vec2f(0.45f, 0.9f)));
   // The pyramid weighting still depends on the octave (the flow frontend makes every octave 0).
   CHECK(PyramidLevelWeighting{}.information(1, Vec2f::Ones(), levels).x() == Approx(1.0 / 1.44));
+
+  // The χ² gate: ORB-SLAM3's and OF's test the cost's information (g2o's chi2); OF-U's tests OF's information 1 by
+  // default, so weighted_information's gate factor is 1/c, and the weighted information with gate_on_confidence.
+  CHECK(PyramidLevelWeighting{}.gate_information(2, Vec2f(0.2f, 0.9f), levels) ==
+        PyramidLevelWeighting{}.information(2, Vec2f(0.2f, 0.9f), levels));
+  CHECK(u.gate_information(0, Vec2f(0.2f, 0.9f), levels) == Vec2d(1.0, 1.0));
+  CHECK(w.gate_information(0, Vec2f(0.25f, 0.75f), levels) == Vec2d(1.0, 1.0));
+  const auto [w_info, w_gate] = weighted_information(w, 0, Vec2f(0.25f, 0.5f), levels);
+  CHECK(w_info.x() == Approx(0.25));
+  CHECK(w_gate.x() == Approx(4.0));
+  CHECK(w_gate.y() == Approx(2.0));
+  CHECK(weighted_information(u, 0, Vec2f(0.25f, 0.5f), levels).second == Vec2d(1.0, 1.0));
+  LearnedConfidenceWeighting literal;
+  literal.gate_on_confidence = true;
+  CHECK(literal.gate_information(0, Vec2f(0.25f, 0.75f), levels).x() == Approx(0.25));
+  CHECK(weighted_information(literal, 0, Vec2f(0.25f, 0.75f), levels).second == Vec2d(1.0, 1.0));
 }

@@ -40,9 +40,22 @@ static_assert(!WeightingPolicy<int, OrbMatching>);
 struct WrongWeighting {
   static constexpr bool kNeedsLearnedAssociation = false;
   [[nodiscard]] float information(int, const flowslam::Vec2f&, const flowslam::ScaleLevels&) const { return 1.0f; }
+  [[nodiscard]] flowslam::Vec2d gate_information(int, const flowslam::Vec2f&, const flowslam::ScaleLevels&) const {
+    return flowslam::Vec2d::Ones();
+  }
   [[nodiscard]] bool may_triangulate(const flowslam::Vec2f&) const { return true; }
 };
 static_assert(!WeightingPolicy<WrongWeighting, OrbMatching>);
+
+/// A weighting without the χ² test's information does not satisfy the contract either.
+struct GatelessWeighting {
+  static constexpr bool kNeedsLearnedAssociation = false;
+  [[nodiscard]] flowslam::Vec2d information(int, const flowslam::Vec2f&, const flowslam::ScaleLevels&) const {
+    return flowslam::Vec2d::Ones();
+  }
+  [[nodiscard]] bool may_triangulate(const flowslam::Vec2f&) const { return true; }
+};
+static_assert(!WeightingPolicy<GatelessWeighting, OrbMatching>);
 
 // The preset is the Slam of those three policies.
 static_assert(std::is_same_v<flowslam::OrbSlam3, flowslam::Slam<OrbMatching, PyramidLevelWeighting, CeresBackend>>);

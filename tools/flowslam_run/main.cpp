@@ -45,6 +45,8 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --no-loop-closing      no loop detection / correction (ORB-SLAM3 without its loop-closing thread)
   --no-overlap           flow presets: extract on one thread (by default the network's encoder and the flow from
                          the previous frame run on a second thread while the ORB extractor runs)
+  --gate-on-confidence   orbslam3-of-u: the χ² outlier test on the confidence-weighted residual (g2o's chi2 read
+                         literally: gates of 2.45/√c px); by default it tests at OF's information 1 (2.45 px)
   --realtime             feed frames at their time stamps (sleep until due), as ORB-SLAM3's examples do
   --max-frames N         stop after N frames
   --blackout START:COUNT replace frames START..START+COUNT-1 by black images (fault injection)
@@ -105,6 +107,7 @@ int main(int argc, char** argv) {
     else if (a == "--threaded") setup.threaded = true;
     else if (a == "--no-loop-closing") setup.loop_closing = false;
     else if (a == "--no-overlap") setup.overlap_extraction = false;
+    else if (a == "--gate-on-confidence") setup.gate_on_confidence = true;
     else if (a == "--realtime") options.realtime = true;
     else if (a == "--quiet") quiet = true;
     else if (a == "--max-frames") options.max_frames = static_cast<std::size_t>(std::stoul(value()));

@@ -75,6 +75,8 @@ record exists is not run again, so a killed study resumes where it stopped.
   --no-loop-closing      no loop detection / correction
   --no-overlap           flow presets: extract on one thread (by default the network's encoder and the flow from
                          the previous frame run on a second thread while the ORB extractor runs)
+  --gate-on-confidence   orbslam3-of-u: the χ² outlier test on the confidence-weighted residual (g2o's chi2 read
+                         literally: gates of 2.45/√c px); by default it tests at OF's information 1 (2.45 px)
   --max-frames N         the first N frames of each sequence (a suite sequence is rendered that long)
   --out DIR              the study folder (tables, records, per-run summaries and trajectories)
   --cache DIR            where suite sequences are rendered (default: DIR/cache)
@@ -177,6 +179,7 @@ int main(int argc, char** argv) {
     } else if (a == "--realtime") setup.options.realtime = true;
     else if (a == "--no-loop-closing") setup.loop_closing = false;
     else if (a == "--no-overlap") setup.overlap_extraction = false;
+    else if (a == "--gate-on-confidence") setup.gate_on_confidence = true;
     else if (a == "--max-frames") setup.options.max_frames = static_cast<std::size_t>(positive(value()));
     else if (a == "--out") out = value();
     else if (a == "--cache") cache = value();

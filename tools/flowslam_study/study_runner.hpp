@@ -77,6 +77,7 @@ struct RunSetup {
   bool threaded = false;
   bool loop_closing = true;
   bool overlap_extraction = true;  ///< FlowAssociationConfig::overlap_extraction (--no-overlap: off)
+  bool gate_on_confidence = false;  ///< LearnedConfidenceWeighting::gate_on_confidence (--gate-on-confidence: on)
   flowslam::RunOptions options;
 };
 
@@ -109,8 +110,10 @@ struct RunSetup {
                                          {}, {}, input);
       return flowslam::run_sequence(slam, dataset, setup.options);
     }
+    flowslam::LearnedConfidenceWeighting weighting;
+    weighting.gate_on_confidence = setup.gate_on_confidence;
     flowslam::OrbSlam3OFUWith<Net> slam(camera, setup.vocabulary, flow_config, flowslam::FlowAssociation<Net>(net, fa),
-                                        {}, {}, input);
+                                        weighting, {}, input);
     return flowslam::run_sequence(slam, dataset, setup.options);
   };
   if (setup.flow == FlowNet::dis) {

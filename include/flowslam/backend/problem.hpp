@@ -17,12 +17,15 @@ inline constexpr double kChi2Mono = 5.991;
 
 /// One reprojection measurement. The residual is r = π(T_cam_world · p_world) − pixel (raw pixels through
 /// the camera model) and its cost is rᵀ diag(information) r: `information` is what the WeightingPolicy gave
-/// the match (ORB-SLAM3: 1/σ²(octave) on both axes; OF: 1; OF-U: the per-axis confidence).
+/// the match (ORB-SLAM3: 1/σ²(octave) on both axes; OF: 1; OF-U: the per-axis confidence). The χ² outlier test
+/// weighs the residual with diag(information ⊙ gate_factor): 1 is g2o's chi2 (ORB-SLAM3), and
+/// LearnedConfidenceWeighting's 1/c keeps OF-U's gate in OF's pixels (WeightingPolicy::gate_information).
 struct ReprojectionObservation {
   int pose = 0;   ///< index into the problem's poses
   int point = 0;  ///< index into the problem's points
   Vec2d pixel = Vec2d::Zero();
   Vec2d information = Vec2d::Ones();
+  Vec2d gate_factor = Vec2d::Ones();
 };
 
 /// Motion-only BA (ORB-SLAM3 `Optimizer::PoseOptimization`): one free pose, fixed points.
@@ -31,13 +34,15 @@ struct PoseProblem {
   std::vector<Vec3d> points_world;  ///< one per match
   std::vector<Vec2d> pixels;        ///< raw keypoint pixels, one per match
   std::vector<Vec2d> information;   ///< diagonal information, one per match
+  std::vector<Vec2d> gate_factor;   ///< the χ² test's factor on it, one per match (ReprojectionObservation)
   std::vector<bool> outlier;        ///< out: chi² > gate after the last round (resized by the solver)
 
   [[nodiscard]] std::size_t size() const noexcept { return points_world.size(); }
-  void add(const Vec3d& p_world, const Vec2d& pixel, const Vec2d& info) {
+  void add(const Vec3d& p_world, const Vec2d& pixel, const Vec2d& info, const Vec2d& gate = Vec2d::Ones()) {
     points_world.push_back(p_world);
     pixels.push_back(pixel);
     information.push_back(info);
+    gate_factor.push_back(gate);
   }
 };
 
@@ -84,7 +89,7 @@ struct BundleConfig {
 
 /// What a bundle adjustment reports per observation, evaluated at the returned estimate.
 struct BundleResult {
-  std::vector<double> chi2;        ///< rᵀ diag(information) r per observation
+  std::vector<double> chi2;        ///< rᵀ diag(information ⊙ gate_factor) r per observation
   std::vector<bool> outlier;       ///< chi2 > config.chi2 or the point is behind the camera (depth ≤ 0)
   int iterations = 0;              ///< LM iterations run
   bool aborted = false;            ///< stopped early by the abort flag

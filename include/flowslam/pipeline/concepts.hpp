@@ -70,13 +70,15 @@ concept FrontendPolicy = requires(F& f, const F& cf, const cv::Mat& gray, std::i
 };
 
 /// Weighting contract. Turns a match — the keypoint's octave and its association confidence — into the diagonal
-/// information of its reprojection residual in every BA (motion-only, local, global), and decides whether a match
+/// information of its reprojection residual in every BA (motion-only, local, global) and the information its χ²
+/// outlier test weighs the residual with (the same for ORB-SLAM3's g2o chi2), and decides whether a match
 /// may create map points in local mapping. `kNeedsLearnedAssociation` marks a weighting whose input only means
 /// something when the frontend's confidences are learned (the paper, end of §III).
 template <typename W, typename F>
 concept WeightingPolicy = requires(const W& w, int octave, const Vec2f& confidence, const ScaleLevels& levels) {
   { W::kNeedsLearnedAssociation } -> std::convertible_to<bool>;
   { w.information(octave, confidence, levels) } -> std::same_as<Vec2d>;
+  { w.gate_information(octave, confidence, levels) } -> std::same_as<Vec2d>;
   { w.may_triangulate(confidence) } -> std::same_as<bool>;
 };
 

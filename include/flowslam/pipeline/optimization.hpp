@@ -5,6 +5,7 @@
 #include <atomic>
 #include <map>
 #include <set>
+#include <utility>
 #include <vector>
 
 #include "flowslam/backend/problem.hpp"
@@ -14,6 +15,14 @@
 #include "flowslam/version.hpp"
 
 FLOWSLAM_BEGIN_NAMESPACE
+
+/// A match's cost information and its χ² test's gate_factor (ReprojectionObservation): gate_information / information.
+template <class Weighting>
+std::pair<Vec2d, Vec2d> weighted_information(const Weighting& weighting, int octave, const Vec2f& confidence,
+                                             const ScaleLevels& levels) {
+  const Vec2d info = weighting.information(octave, confidence, levels);
+  return {info, weighting.gate_information(octave, confidence, levels).cwiseQuotient(info)};
+}
 
 /// Motion-only BA of `frame` over its matched points (ORB-SLAM3 PoseOptimization): writes the pose and the outlier
 /// flags, returns the number of inliers (0 and nothing changed with fewer than 3 matches).
@@ -26,8 +35,8 @@ int optimize_frame_pose(Frame& frame, const Map& map, const AnyCamera& camera, c
   for (std::size_t i = 0; i < frame.size(); ++i) {
     const MapPointId pid = frame.map_points[i];
     if (!map.valid(pid)) continue;
-    problem.add(map.point(pid).p_world, frame.data->pixels[i],
-                weighting.information(frame.data->octave(i), frame.confidence[i], levels));
+    const auto [info, gate] = weighted_information(weighting, frame.data->octave(i), frame.confidence[i], levels);
+    problem.add(map.point(pid).p_world, frame.data->pixels[i], info, gate);
     index.push_back(i);
   }
   if (index.size() < 3) return 0;
@@ -57,8 +66,8 @@ void add_observations(BundleBinding& b, const Map& map, const std::map<KeyFrameI
       if (it == pose_of.end()) continue;
       const KeyFrame& kf = map.keyframe(kid);
       const auto i = static_cast<std::size_t>(idx);
-      b.problem.observations.push_back(
-          {it->second, point_index, kf.data->pixels[i], weighting.information(kf.data->octave(i), kf.confidence[i], levels)});
+      const auto [info, gate] = weighted_information(weighting, kf.data->octave(i), kf.confidence[i], levels);
+      b.problem.observations.push_back({it->second, point_index, kf.data->pixels[i], info, gate});
       b.observations.emplace_back(pid, kid);
     }
   }

@@ -120,6 +120,8 @@ int CeresBackend::optimize_pose(const Camera& camera, PoseProblem& problem) cons
   const std::size_t n = problem.size();
   FLOWSLAM_ASSERT(problem.pixels.size() == n && problem.information.size() == n,
                   "PoseProblem: points_world, pixels and information must have the same size");
+  FLOWSLAM_ASSERT(problem.gate_factor.empty() || problem.gate_factor.size() == n,
+                  "PoseProblem: gate_factor must be empty or one per match");
   problem.outlier.assign(n, false);
   if (n < 3) {
     // ORB-SLAM3 returns 0 without touching the frame; every match counts as unusable.
@@ -130,7 +132,8 @@ int CeresBackend::optimize_pose(const Camera& camera, PoseProblem& problem) cons
   // The costs are built once and borrowed by each round's problem (a deque: CostFunction is not movable).
   std::deque<PoseReprojectionCost<Camera>> costs;
   for (std::size_t i = 0; i < n; ++i)
-    costs.emplace_back(camera, problem.points_world[i], problem.pixels[i], problem.information[i]);
+    costs.emplace_back(camera, problem.points_world[i], problem.pixels[i], problem.information[i],
+                       problem.gate_factor.empty() ? Vec2d::Ones() : problem.gate_factor[i]);
 
   double initial[SE3d::kNumParams];
   problem.T_cam_world.to_params(initial);
@@ -223,7 +226,7 @@ BundleResult CeresBackend::bundle_adjust(const Camera& camera, BundleProblem& pr
         ceres_problem.AddParameterBlock(point, 3);
         ordering->AddElementToGroup(point, 0);
       }
-      costs.emplace_back(camera, obs.pixel, obs.information);
+      costs.emplace_back(camera, obs.pixel, obs.information, obs.gate_factor);
       ceres_problem.AddResidualBlock(&costs.back(), loss, pose, point);
     }
 
@@ -254,7 +257,7 @@ BundleResult CeresBackend::bundle_adjust(const Camera& camera, BundleProblem& pr
     Vec2d r;
     detail::evaluate_reprojection(camera, params, p_world, obs.pixel, detail::sqrt_information(obs.information),
                                   r.data(), nullptr, nullptr);
-    result.chi2[k] = r.squaredNorm();
+    result.chi2[k] = detail::gated_chi2(r, obs.gate_factor);
     const double depth = (T * p_world).z();
     result.outlier[k] = result.chi2[k] > config.chi2 || !(depth > 0.0);
   }

@@ -111,6 +111,11 @@ inline void evaluate_reprojection(const Camera& camera, const double* pose_param
 /// √Ω of a diagonal information (negative entries are treated as 0).
 inline Vec2d sqrt_information(const Vec2d& information) { return information.cwiseMax(0.0).cwiseSqrt(); }
 
+/// Σ gate_factor_a · r_a² of a whitened residual r: rᵀr (g2o's chi2) when gate_factor is 1.
+inline double gated_chi2(const Vec2d& r, const Vec2d& gate_factor) {
+  return r.cwiseAbs2().dot(gate_factor);
+}
+
 }  // namespace detail
 
 /// Reprojection of a free point by a free pose: parameter blocks [qx qy qz qw tx ty tz] (SE3Manifold) and
@@ -120,9 +125,15 @@ inline Vec2d sqrt_information(const Vec2d& information) { return information.cwi
 template <ReprojectionCamera Camera> class ReprojectionCost final : public ceres::SizedCostFunction<2, 7, 3> {
  public:
   /// @param information diagonal Ω of the pixel error (ORB-SLAM3: 1/σ²(octave) on both axes).
-  ReprojectionCost(const Camera& camera, const Vec2d& pixel, const Vec2d& information)
-      : camera_(&camera), pixel_(pixel), sqrt_information_(detail::sqrt_information(information)) {}
-  ReprojectionCost(const Camera&& camera, const Vec2d& pixel, const Vec2d& information) = delete;
+  /// @param gate_factor per-axis factor of Ω in chi2() only (ReprojectionObservation::gate_factor); 1: g2o's chi2.
+  ReprojectionCost(const Camera& camera, const Vec2d& pixel, const Vec2d& information,
+                   const Vec2d& gate_factor = Vec2d::Ones())
+      : camera_(&camera),
+        pixel_(pixel),
+        sqrt_information_(detail::sqrt_information(information)),
+        gate_factor_(gate_factor) {}
+  ReprojectionCost(const Camera&& camera, const Vec2d& pixel, const Vec2d& information,
+                   const Vec2d& gate_factor = Vec2d::Ones()) = delete;
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     detail::evaluate_reprojection(*camera_, parameters[0], Vec3d(Eigen::Map<const Vec3d>(parameters[1])), pixel_,
@@ -131,12 +142,12 @@ template <ReprojectionCamera Camera> class ReprojectionCost final : public ceres
     return true;
   }
 
-  /// rᵀr = (π(T·p) − pixel)ᵀ Ω (π(T·p) − pixel) at a pose block and a point.
+  /// The outlier test's χ² = Σ gate_factor_a · r_a² with r = √Ω ⊙ (π(T·p) − pixel), at a pose block and a point.
   [[nodiscard]] double chi2(const double* pose_params, const Vec3d& p_world) const {
     Vec2d r;
     detail::evaluate_reprojection(*camera_, pose_params, p_world, pixel_, sqrt_information_, r.data(), nullptr,
                                   nullptr);
-    return r.squaredNorm();
+    return detail::gated_chi2(r, gate_factor_);
   }
 
   [[nodiscard]] const Vec2d& pixel() const { return pixel_; }
@@ -146,6 +157,7 @@ template <ReprojectionCamera Camera> class ReprojectionCost final : public ceres
   const Camera* camera_;
   Vec2d pixel_;
   Vec2d sqrt_information_;
+  Vec2d gate_factor_;
 };
 
 /// Reprojection of a fixed point by a free pose (motion-only BA, ORB-SLAM3 EdgeSE3ProjectXYZOnlyPose): one
@@ -154,13 +166,15 @@ template <ReprojectionCamera Camera> class ReprojectionCost final : public ceres
 /// Holds a pointer to the camera, which must outlive the cost (binding a temporary is refused).
 template <ReprojectionCamera Camera> class PoseReprojectionCost final : public ceres::SizedCostFunction<2, 7> {
  public:
-  PoseReprojectionCost(const Camera& camera, const Vec3d& p_world, const Vec2d& pixel, const Vec2d& information)
+  PoseReprojectionCost(const Camera& camera, const Vec3d& p_world, const Vec2d& pixel, const Vec2d& information,
+                       const Vec2d& gate_factor = Vec2d::Ones())
       : camera_(&camera),
         p_world_(p_world),
         pixel_(pixel),
-        sqrt_information_(detail::sqrt_information(information)) {}
-  PoseReprojectionCost(const Camera&& camera, const Vec3d& p_world, const Vec2d& pixel,
-                       const Vec2d& information) = delete;
+        sqrt_information_(detail::sqrt_information(information)),
+        gate_factor_(gate_factor) {}
+  PoseReprojectionCost(const Camera&& camera, const Vec3d& p_world, const Vec2d& pixel, const Vec2d& information,
+                       const Vec2d& gate_factor = Vec2d::Ones()) = delete;
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     detail::evaluate_reprojection(*camera_, parameters[0], p_world_, pixel_, sqrt_information_, residuals,
@@ -168,12 +182,12 @@ template <ReprojectionCamera Camera> class PoseReprojectionCost final : public c
     return true;
   }
 
-  /// rᵀr = (π(T·p) − pixel)ᵀ Ω (π(T·p) − pixel) at a pose block.
+  /// The outlier test's χ² = Σ gate_factor_a · r_a² with r = √Ω ⊙ (π(T·p) − pixel), at a pose block.
   [[nodiscard]] double chi2(const double* pose_params) const {
     Vec2d r;
     detail::evaluate_reprojection(*camera_, pose_params, p_world_, pixel_, sqrt_information_, r.data(), nullptr,
                                   nullptr);
-    return r.squaredNorm();
+    return detail::gated_chi2(r, gate_factor_);
   }
 
   [[nodiscard]] const Vec3d& point_world() const { return p_world_; }
@@ -185,6 +199,7 @@ template <ReprojectionCamera Camera> class PoseReprojectionCost final : public c
   Vec3d p_world_;
   Vec2d pixel_;
   Vec2d sqrt_information_;
+  Vec2d gate_factor_;
 };
 
 FLOWSLAM_END_NAMESPACE
