@@ -143,6 +143,8 @@ struct RunSetup {
   r.sequence = sequence;
   r.preset = std::string(preset_name(preset));
   r.flow = preset == Preset::orbslam3 ? std::string() : std::string(flow_name(setup.flow));
+  // A different system, so a different record (and table column) when a study folder is resumed.
+  if (preset == Preset::orbslam3_of_u && setup.gate_on_confidence) r.flow += "-gate-on-c";
   r.mode = !setup.threaded ? "sequential" : setup.options.realtime ? "threaded-realtime" : "threaded";
   r.run = run;
   return r;
