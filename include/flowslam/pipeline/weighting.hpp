@@ -45,9 +45,9 @@ struct UniformWeighting {
 ///
 /// The χ² outlier test ("in all versions, the BA employs the Huber loss function and the χ² test", §III): with
 /// `gate_on_confidence` false (the default) it tests the residual at OF's information 1, the same 2.45-px gate
-/// (χ² 5.991) for every match, so the confidence only weights the cost. g2o's chi2 on the weighted information
-/// (`gate_on_confidence` true, the paper's code read literally) widens the gate to 2.45/√c px: with our networks'
-/// c ≈ 0.6 it kept the wrong matches OF rejects (docs/learned_association.md, "What the confidence does in BA").
+/// (χ² 5.991) for every match, so the confidence only weights the cost. `gate_on_confidence` true tests g2o's chi2
+/// on the weighted information (c in the edge's information, as an ORB-SLAM3 edge would compute it), a gate of
+/// 2.45/√c px: with our networks' c ≈ 0.6 it kept the wrong matches OF rejects (docs/learned_association.md).
 /// The flow is only the association: a right match's residual is the keypoint's detection noise, whatever c is.
 struct LearnedConfidenceWeighting {
   static constexpr bool kNeedsLearnedAssociation = true;
