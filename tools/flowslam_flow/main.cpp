@@ -14,6 +14,7 @@
 #include <numeric>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -153,6 +154,8 @@ struct KResult {
   /// The association's own keypoints (ORB-SLAM3's level-0 FAST, 1000, FlowAssociation's extractor) and the paper's
   /// rule (closest target keypoint within 2 px of the predicted position), see association_figures.
   double assoc_keypoints = 0, assoc_redetected = 0, assoc_matched = 0, assoc_correct = 0, assoc_dis_correct = 0;
+  /// min(c_x, c_y) at the source keypoint of each right and each wrong match: does the confidence rank them?
+  std::vector<float> assoc_conf_correct, assoc_conf_wrong;
   std::vector<double> ms_stream, ms_cold, ms_dis, ms_lk, cpu_ms_stream;
   double iterations_sum = 0;
   std::vector<PixelStat> pixels;
@@ -252,8 +255,44 @@ void association_figures(const std::vector<Keypoint>& source, const std::vector<
     const int net = closest(kp.pt + f.flow_at(kp.pt));
     r.assoc_matched += net >= 0 ? 1 : 0;
     r.assoc_correct += near_truth(net, truth) ? 1 : 0;
+    if (net >= 0) {
+      const Vec2f c = f.confidence_at(kp.pt);
+      (near_truth(net, truth) ? r.assoc_conf_correct : r.assoc_conf_wrong).push_back(std::min(c.x(), c.y()));
+    }
     r.assoc_dis_correct += near_truth(closest(kp.pt + fd.flow_at(kp.pt)), truth) ? 1 : 0;
   }
+}
+
+/// The probability that a random right match has a higher confidence than a random wrong one, ties counting half
+/// (the area under the ROC curve, by the Mann–Whitney rank sum); 0.5 is no ranking, NaN without both kinds.
+double ranking_auc(const std::vector<float>& right, const std::vector<float>& wrong) {
+  if (right.empty() || wrong.empty()) return std::nan("");
+  std::vector<std::pair<float, bool>> all;
+  for (const float c : right) all.emplace_back(c, true);
+  for (const float c : wrong) all.emplace_back(c, false);
+  std::sort(all.begin(), all.end());
+  double rank_sum = 0.0;  // the right matches' ranks, 1-based, ties given their mean rank
+  for (std::size_t i = 0; i < all.size();) {
+    std::size_t j = i;
+    while (j < all.size() && all[j].first == all[i].first) ++j;
+    const double mean_rank = 0.5 * static_cast<double>(i + 1 + j);
+    for (std::size_t t = i; t < j; ++t) rank_sum += all[t].second ? mean_rank : 0.0;
+    i = j;
+  }
+  const auto n_right = static_cast<double>(right.size()), n_wrong = static_cast<double>(wrong.size());
+  return (rank_sum - n_right * (n_right + 1.0) / 2.0) / (n_right * n_wrong);
+}
+
+/// A JSON number, or null where there is none (NaN).
+std::string json_number(double x) {
+  if (!std::isfinite(x)) return "null";
+  std::ostringstream o;
+  o << x;
+  return o.str();
+}
+
+double mean_of(const std::vector<float>& v) {
+  return v.empty() ? std::nan("") : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
 
 int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& prior_weights,
@@ -384,9 +423,10 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
                 r.oracle_ok / std::max(1.0, r.corners), median(r.ms_stream), median(r.cpu_ms_stream), median(r.ms_cold), median(r.ms_dis), median(r.ms_lk), r.iterations_sum / r.pairs);
     const double na = std::max(1.0, r.assoc_keypoints);
     std::printf("     association (level-0 FAST, 2-px rule): %.0f keypoints/pair, re-detected %.3f, matched %.3f, "
-                "correct %.3f (DIS %.3f)\n",
+                "correct %.3f (DIS %.3f); confidence right %.3f, wrong %.3f, AUC %.3f\n",
                 r.assoc_keypoints / std::max(1, r.pairs), r.assoc_redetected / na, r.assoc_matched / na,
-                r.assoc_correct / na, r.assoc_dis_correct / na);
+                r.assoc_correct / na, r.assoc_dis_correct / na, mean_of(r.assoc_conf_correct),
+                mean_of(r.assoc_conf_wrong), ranking_auc(r.assoc_conf_correct, r.assoc_conf_wrong));
     std::fflush(stdout);
     results.push_back(std::move(r));
   }
@@ -421,7 +461,10 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
     const double na = std::max(1.0, r.assoc_keypoints);
     js << ", \"association\": {\"keypoints\": " << static_cast<long long>(r.assoc_keypoints)
        << ", \"redetected_within_2px\": " << r.assoc_redetected / na << ", \"matched\": " << r.assoc_matched / na
-       << ", \"correct\": " << r.assoc_correct / na << ", \"dis_medium_correct\": " << r.assoc_dis_correct / na << "}"
+       << ", \"correct\": " << r.assoc_correct / na << ", \"dis_medium_correct\": " << r.assoc_dis_correct / na
+       << ", \"confidence_correct\": " << json_number(mean_of(r.assoc_conf_correct))
+       << ", \"confidence_wrong\": " << json_number(mean_of(r.assoc_conf_wrong))
+       << ", \"confidence_auc\": " << json_number(ranking_auc(r.assoc_conf_correct, r.assoc_conf_wrong)) << "}"
        << ", \"sparsification_epe_top_pct\": [";
     for (std::size_t x = 0; x < r.sparsification.size(); ++x) js << (x ? ", " : "") << r.sparsification[x];
     js << "]}" << (q + 1 < results.size() ? "," : "") << "\n";
