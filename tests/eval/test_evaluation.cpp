@@ -2,10 +2,12 @@
 // Association, alignment and error definitions on synthetic trajectories with exact ground truth.
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <catch2/catch.hpp>
 
 #include "flowslam/eval/evaluate.hpp"
+#include "flowslam/eval/statistics.hpp"
 #include "flowslam/geometry/umeyama.hpp"
 
 using namespace flowslam;
@@ -227,4 +229,25 @@ TEST_CASE("the JSON report carries the promised keys", "[eval]") {
     CHECK(json.find(key) != std::string::npos);
   }
   CHECK(to_table(r).find("ATE_T [m]") != std::string::npos);
+}
+
+TEST_CASE("ranking_auc is the probability that a higher-side score wins, ties half", "[eval][statistics]") {
+  const std::vector<float> right{0.9f, 0.5f}, wrong{0.5f, 0.1f};
+  // Pairs: 0.9 > 0.5, 0.9 > 0.1, 0.5 = 0.5 (half), 0.5 > 0.1: 3.5 of 4.
+  CHECK(flowslam::ranking_auc(right, wrong) == Approx(0.875));
+  CHECK(flowslam::ranking_auc(wrong, right) == Approx(0.125));
+  const std::vector<float> low{0.1f, 0.2f, 0.3f}, high{0.7f, 0.8f};
+  CHECK(flowslam::ranking_auc(high, low) == Approx(1.0));
+  CHECK(flowslam::ranking_auc(low, high) == Approx(0.0));
+  const std::vector<float> same{0.4f, 0.4f, 0.4f};
+  CHECK(flowslam::ranking_auc(same, std::vector<float>{0.4f}) == Approx(0.5));
+  CHECK(std::isnan(flowslam::ranking_auc(std::vector<float>{}, low)));
+  CHECK(std::isnan(flowslam::ranking_auc(low, std::vector<float>{})));
+  // A random order ranks at about 0.5.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<float> a(2000), b(2000);
+  for (float& x : a) x = u(rng);
+  for (float& x : b) x = u(rng);
+  CHECK(std::abs(flowslam::ranking_auc(a, b) - 0.5) < 0.03);
 }

@@ -25,6 +25,7 @@
 
 #include "flowslam/features/feature_grid.hpp"
 #include "flowslam/features/orb_extractor.hpp"
+#include "flowslam/eval/statistics.hpp"
 #include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/flow/dis_flow.hpp"
 #include "flowslam/flow/flow_gru.hpp"
@@ -261,26 +262,6 @@ void association_figures(const std::vector<Keypoint>& source, const std::vector<
     }
     r.assoc_dis_correct += near_truth(closest(kp.pt + fd.flow_at(kp.pt)), truth) ? 1 : 0;
   }
-}
-
-/// The probability that a random right match has a higher confidence than a random wrong one, ties counting half
-/// (the area under the ROC curve, by the Mann–Whitney rank sum); 0.5 is no ranking, NaN without both kinds.
-double ranking_auc(const std::vector<float>& right, const std::vector<float>& wrong) {
-  if (right.empty() || wrong.empty()) return std::nan("");
-  std::vector<std::pair<float, bool>> all;
-  for (const float c : right) all.emplace_back(c, true);
-  for (const float c : wrong) all.emplace_back(c, false);
-  std::sort(all.begin(), all.end());
-  double rank_sum = 0.0;  // the right matches' ranks, 1-based, ties given their mean rank
-  for (std::size_t i = 0; i < all.size();) {
-    std::size_t j = i;
-    while (j < all.size() && all[j].first == all[i].first) ++j;
-    const double mean_rank = 0.5 * static_cast<double>(i + 1 + j);
-    for (std::size_t t = i; t < j; ++t) rank_sum += all[t].second ? mean_rank : 0.0;
-    i = j;
-  }
-  const auto n_right = static_cast<double>(right.size()), n_wrong = static_cast<double>(wrong.size());
-  return (rank_sum - n_right * (n_right + 1.0) / 2.0) / (n_right * n_wrong);
 }
 
 /// A JSON number, or null where there is none (NaN).

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "flowslam/version.hpp"
@@ -46,6 +47,30 @@ struct ErrorStatistics {
   const std::size_t mid = sorted.size() / 2;
   s.median = sorted.size() % 2 == 1 ? sorted[mid] : 0.5 * (sorted[mid - 1] + sorted[mid]);
   return s;
+}
+
+/// The probability that a random element of `higher` exceeds a random element of `lower`, ties counting half: the
+/// area under the ROC curve of a score that should rank `higher` first (Mann–Whitney U / (n_higher · n_lower), by the
+/// rank sum with mean ranks for ties). 0.5 is no ranking, 1 a perfect one; NaN when either side is empty. flowslam_flow
+/// ranks the association's right matches against its wrong ones by their confidence with it.
+[[nodiscard]] inline double ranking_auc(std::span<const float> higher, std::span<const float> lower) {
+  if (higher.empty() || lower.empty()) return std::nan("");
+  std::vector<std::pair<float, bool>> all;  // (score, from `higher`)
+  all.reserve(higher.size() + lower.size());
+  for (const float c : higher) all.emplace_back(c, true);
+  for (const float c : lower) all.emplace_back(c, false);
+  std::sort(all.begin(), all.end());
+  double rank_sum = 0.0;  // of `higher`, 1-based ranks
+  for (std::size_t i = 0; i < all.size();) {
+    std::size_t j = i;
+    while (j < all.size() && all[j].first == all[i].first) ++j;
+    const double mean_rank = 0.5 * static_cast<double>(i + 1 + j);
+    for (std::size_t t = i; t < j; ++t) rank_sum += all[t].second ? mean_rank : 0.0;
+    i = j;
+  }
+  const auto n_higher = static_cast<double>(higher.size());
+  const auto n_lower = static_cast<double>(lower.size());
+  return (rank_sum - n_higher * (n_higher + 1.0) / 2.0) / (n_higher * n_lower);
 }
 
 FLOWSLAM_END_NAMESPACE
