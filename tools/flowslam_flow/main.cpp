@@ -25,6 +25,7 @@
 
 #include "flowslam/features/feature_grid.hpp"
 #include "flowslam/features/orb_extractor.hpp"
+#include "flowslam/eval/evaluate.hpp"  // detail::json_number
 #include "flowslam/eval/statistics.hpp"
 #include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/flow/dis_flow.hpp"
@@ -264,14 +265,6 @@ void association_figures(const std::vector<Keypoint>& source, const std::vector<
   }
 }
 
-/// A JSON number, or null where there is none (NaN).
-std::string json_number(double x) {
-  if (!std::isfinite(x)) return "null";
-  std::ostringstream o;
-  o << x;
-  return o.str();
-}
-
 double mean_of(const std::vector<float>& v) {
   return v.empty() ? std::nan("") : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
@@ -443,9 +436,9 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
     js << ", \"association\": {\"keypoints\": " << static_cast<long long>(r.assoc_keypoints)
        << ", \"redetected_within_2px\": " << r.assoc_redetected / na << ", \"matched\": " << r.assoc_matched / na
        << ", \"correct\": " << r.assoc_correct / na << ", \"dis_medium_correct\": " << r.assoc_dis_correct / na
-       << ", \"confidence_correct\": " << json_number(mean_of(r.assoc_conf_correct))
-       << ", \"confidence_wrong\": " << json_number(mean_of(r.assoc_conf_wrong))
-       << ", \"confidence_auc\": " << json_number(ranking_auc(r.assoc_conf_correct, r.assoc_conf_wrong)) << "}"
+       << ", \"confidence_correct\": " << detail::json_number(mean_of(r.assoc_conf_correct))
+       << ", \"confidence_wrong\": " << detail::json_number(mean_of(r.assoc_conf_wrong))
+       << ", \"confidence_auc\": " << detail::json_number(ranking_auc(r.assoc_conf_correct, r.assoc_conf_wrong)) << "}"
        << ", \"sparsification_epe_top_pct\": [";
     for (std::size_t x = 0; x < r.sparsification.size(); ++x) js << (x ? ", " : "") << r.sparsification[x];
     js << "]}" << (q + 1 < results.size() ? "," : "") << "\n";
