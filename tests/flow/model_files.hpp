@@ -47,12 +47,15 @@ inline FlowGRUOptions options_for(const ModelFiles& m) {
 }
 
 /// Every committed export the parity tests cover: FlowGRU-S, the fine-grid variant (models/flow_fine), the fine grid
-/// trained from S's seed (models/flow_cascade) and the fine grid matching with DROID's features (models/flow_droid).
+/// trained from S's seed (models/flow_cascade), the fine grid matching with DROID's features (models/flow_droid), and
+/// S and the trained fine stage with the confidence readout fitted to the association (models/flow_conf).
 inline const std::vector<ModelFiles>& all_models() {
   static const std::vector<ModelFiles> m{{"flow", "flowgru_s"},
                                          {"flow_fine", "flowgru_s_fine"},
                                          {"flow_cascade", "flowgru_s_fine"},
-                                         {"flow_droid", "flowgru_s_fine_droid", true}};
+                                         {"flow_droid", "flowgru_s_fine_droid", true},
+                                         {"flow_conf", "flowgru_s"},
+                                         {"flow_conf", "flowgru_s_fine"}};
   return m;
 }
 

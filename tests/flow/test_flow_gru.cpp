@@ -224,7 +224,8 @@ TEST_CASE("FlowGRUNet with a prior network reproduces PyTorch's cascade (flowgru
   const flow_test::ModelFiles coarse{"flow", "flowgru_s"};
   const flow_test::ModelFiles fine = GENERATE(flow_test::ModelFiles{"flow_fine", "flowgru_s_fine"},
                                               flow_test::ModelFiles{"flow_cascade", "flowgru_s_fine"},
-                                              flow_test::ModelFiles{"flow_droid", "flowgru_s_fine_droid", true});
+                                              flow_test::ModelFiles{"flow_droid", "flowgru_s_fine_droid", true},
+                                              flow_test::ModelFiles{"flow_conf", "flowgru_s_fine"});
   INFO("fine stage " << fine.weights().string());
   const auto vec_path = fine.folder() / (fine.name + "_cascade_testvector.safetensors");
   if (!std::filesystem::exists(coarse.weights()) || !std::filesystem::exists(fine.weights()) ||

@@ -51,7 +51,34 @@ def main() -> int:
         print(f"FAIL: the training lookup differs from grid_sample by {worst:.2e}")
         return 1
     print("the training lookup equals grid_sample's (values and feature gradients)")
-    return check_droid_fnet()
+    return check_confidence_fit() or check_droid_fnet()
+
+
+def check_confidence_fit() -> int:
+    """train_confidence.py: its readout reproduces the network's own confidence from the captured head features, and
+    its ranking AUC matches hand-computed values (ties ½)."""
+    import train_confidence as tc
+    torch.manual_seed(5)
+    model = fg.FlowGRU(fg.CONFIGS["s"]).eval()
+    captured = {}
+    model.update.head1.register_forward_hook(lambda m, i, o: captured.__setitem__("h1", o))
+    x1, x2 = torch.rand(1, 1, 48, 64) * 2 - 1, torch.rand(1, 1, 48, 64) * 2 - 1
+    with torch.no_grad():
+        _, lb = model(x1, x2, iters=3)[-1]
+        want = fg.confidence_from_logb(fg.upsample(lb, 8))
+        got = tc.readout(F.relu(captured["h1"]), model.update.head2.weight[2:4], model.update.head2.bias[2:4])
+    diff = (want - got).abs().max().item()
+    t = torch.tensor
+    aucs = (tc.ranking_auc(t([3.0, 2.0]), t([1.0])), tc.ranking_auc(t([1.0]), t([2.0, 3.0])),
+            tc.ranking_auc(t([1.0, 2.0]), t([1.0])), tc.ranking_auc(t([0.5, 0.4, 0.9]), t([0.3, 0.6])))
+    want_aucs = (1.0, 0.0, 0.75, 4 / 6)  # the last: 0.5, 0.4 and 0.9 above 0.3, 0.9 above 0.6: 4 of 6 pairs
+    corners = tc.corner_mask(torch.rand(1, 1, 80, 100), 30)
+    print(f"confidence fit: readout vs network max abs diff {diff:.2e}; AUCs {aucs}; {int(corners.sum())} corners")
+    if diff > 1e-6 or any(abs(a - b) > 1e-12 for a, b in zip(aucs, want_aucs)) or int(corners.sum()) != 30 \
+            or corners[:4].any() or corners[:, -4:].any():
+        print("FAIL: train_confidence.py's readout, AUC or corner selection is wrong")
+        return 1
+    return 0
 
 
 def check_droid_fnet() -> int:
