@@ -123,7 +123,8 @@ int main(int argc, char** argv) {
                 presets.size(), frames, spec.fps, path,
                 setup.flow == study::FlowNet::flowgru ? ", flow presets with the committed FlowGRU weights"
                 : setup.flow == study::FlowNet::dis   ? ", flow presets with OpenCV DIS"
-                                                      : ", flow presets with the sequence's exact flow (oracle)");
+                : setup.flow == study::FlowNet::oracle ? ", flow presets with the sequence's exact flow (oracle)"
+                                                       : ", flow presets with FlowGRU's flow and the oracle confidence");
     std::vector<study::RunRecord> records;
     std::vector<std::string> systems;
     std::vector<cv::Mat> plots;

@@ -22,6 +22,7 @@
 #include "flowslam/eval/evaluate.hpp"
 #include "flowslam/features/vocabulary.hpp"
 #include "flowslam/io/camera_factory.hpp"
+#include "flowslam/sim/oracle_confidence.hpp"
 #include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/sim/sequence.hpp"
 #include "flowslam/sim/suites.hpp"
@@ -275,4 +276,28 @@ TEST_CASE("OF with the oracle flow (sim::OracleFlow) on easy_00: every frame tra
   CHECK(f.mean_matches > d.mean_matches);
   REQUIRE(f.path > 0.0);
   CHECK(f.ate_t < 0.002 * f.path);
+}
+
+TEST_CASE("OF-U with the oracle confidence (sim::OracleConfidence) on easy_00: DIS's flow, every frame tracked",
+          "[frontend][presets][oracle][integration]") {
+  // The ablation of flowslam_study --flow flowgru-oracle-correct, with DIS as the network: its flow, the confidence
+  // from its true error; the wrong matches then carry confidence 0 and create no map points.
+  const Segment& seg = easy_00();
+  SlamConfig config = flow_variant_config();
+  config.fps = seg.fps;
+  sim::SequenceSpec spec = sim::sequence_spec("easy_00");
+  spec.frames = kFrames;
+  using Net = sim::OracleConfidence<DisFlow>;
+  auto net = std::make_shared<Net>(std::make_shared<DisFlow>(dis()), spec, sim::OracleConfidenceKind::correct);
+  OrbSlam3OFUWith<Net> slam(make_camera(seg.calibration), vocabulary(), config, FlowAssociation<Net>(net));
+  const Figures f = run(slam, seg);
+  WARN("oracle confidence: init " << f.init_frame.value_or(-1) << ", tracked " << f.tracked_after << "/" << f.after_init
+                                  << ", maps " << f.maps << ", ATE_T " << f.ate_t << " m over " << f.path
+                                  << " m, confidence < 1 at " << f.below_one << " of the keyframes' observations");
+  REQUIRE(f.init_frame);
+  CHECK(*f.init_frame <= 5);
+  CHECK(f.tracked_after == f.after_init);
+  CHECK(f.maps == 1);
+  REQUIRE(f.path > 0.0);
+  CHECK(f.ate_t < 0.01 * f.path);
 }

@@ -30,8 +30,11 @@ Runs a SLAM preset on the sequence DATASET (TartanAir, EuRoC, TUM, KITTI, UZH-FP
   --format NAME          auto (default), tartanair, euroc, tum, kitti, uzh_fpv, image_folder
   --preset NAME          orbslam3 (default), orbslam3-of, orbslam3-of-u (learned association / + uncertainty)
   --flow NAME            flow network of the -of presets: flowgru (default, the paper's), dis (OpenCV DIS,
-                         medium preset, forward-backward confidence) or oracle (a synthetic sequence's exact flow,
-                         an ablation: DATASET must be a flowslam_render / flowslam_study rendering)
+                         medium preset, forward-backward confidence), oracle (a synthetic sequence's exact flow,
+                         an ablation: DATASET must be a flowslam_render / flowslam_study rendering) or
+                         flowgru-oracle-confidence / flowgru-oracle-correct (FlowGRU's flow, its confidence from
+                         the exact flow: exp(-|error|/1.661 px) per axis / 1 where the error is below 2 px, else 0;
+                         ablations for OF-U, on such a rendering only)
   --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
   --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade, e.g.
                          --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights
@@ -138,7 +141,10 @@ int main(int argc, char** argv) {
   if (!flowslam_study::parse_preset(preset)) {
     usage_error("unknown preset '" + preset + "' (available: orbslam3, orbslam3-of, orbslam3-of-u)");
   }
-  if (!flowslam_study::parse_flow(flow)) usage_error("unknown --flow '" + flow + "' (available: flowgru, dis, oracle)");
+  if (!flowslam_study::parse_flow(flow)) {
+    usage_error("unknown --flow '" + flow +
+                "' (available: flowgru, dis, oracle, flowgru-oracle-confidence, flowgru-oracle-correct)");
+  }
   options.progress = !quiet;
   try {
     const auto dataset = flowslam::open_dataset(*dataset_path, format,

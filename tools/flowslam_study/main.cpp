@@ -62,8 +62,11 @@ record exists is not run again, so a killed study resumes where it stopped.
                          dataset folder (any folder flowslam_run accepts: TartanAir, EuRoC, TUM, KITTI, UZH-FPV, images)
   --presets LIST         orbslam3, orbslam3-of, orbslam3-of-u (default: all three)
   --sequences LIST       only these sequences (suite names such as easy_00, or dataset folder names)
-  --flow NAME            flow network of the -of presets: flowgru (default, the paper's), dis (OpenCV DIS) or
-                         oracle (the synthetic sequences' exact flow, an ablation; suite sequences only)
+  --flow NAME            flow network of the -of presets: flowgru (default, the paper's), dis (OpenCV DIS),
+                         oracle (the synthetic sequences' exact flow, an ablation; suite sequences only) or
+                         flowgru-oracle-confidence / flowgru-oracle-correct (FlowGRU's flow with the confidence
+                         its true error calls for: exp(-|error|/1.661 px) per axis / 1 where the error is below
+                         2 px, else 0; ablations for OF-U, suite sequences only)
   --weights FILE         FlowGRU weights (default: the committed models/flow/flowgru_s.safetensors)
   --prior-weights FILE   a coarser FlowGRU whose flow seeds the --weights network on every pair (a cascade)
   --droid-fnet FILE      DROID's feature encoder, for a --weights network that matches with it (models/flow_droid;
@@ -197,7 +200,10 @@ int main(int argc, char** argv) {
     presets.push_back(*parsed);
   }
   const auto parsed_flow = study::parse_flow(flow);
-  if (!parsed_flow) usage_error("unknown --flow '" + flow + "' (available: flowgru, dis, oracle)");
+  if (!parsed_flow) {
+    usage_error("unknown --flow '" + flow +
+                "' (available: flowgru, dis, oracle, flowgru-oracle-confidence, flowgru-oracle-correct)");
+  }
   setup.flow = *parsed_flow;
   setup.flow_weights = weights;
   setup.flow_prior_weights = prior_weights;

@@ -16,6 +16,7 @@
 #include "flowslam/io/dataset/open_dataset.hpp"
 #include "flowslam/pipeline/presets.hpp"
 #include "flowslam/pipeline/runner.hpp"
+#include "flowslam/sim/oracle_confidence.hpp"
 #include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/sim/sim.hpp"
 #include "study_tables.hpp"
@@ -29,8 +30,10 @@ namespace flowslam_study {
 
 enum class Preset { orbslam3, orbslam3_of, orbslam3_of_u };
 /// The -of presets' flow: the paper's network, OpenCV DIS (a classical peer), or the synthetic sequence's exact flow
-/// (sim::OracleFlow, an ablation: what the association reaches with a perfect network).
-enum class FlowNet { flowgru, dis, oracle };
+/// (sim::OracleFlow, an ablation: what the association reaches with a perfect network), or FlowGRU's flow with the
+/// confidence its true error calls for (sim::OracleConfidence, an ablation: what OF-U reaches with a perfect confidence:
+/// the Laplace reading exp(−|e|/b0), or 1 where the flow is right to 2 px and 0 elsewhere).
+enum class FlowNet { flowgru, dis, oracle, oracle_confidence, oracle_correct };
 
 /// "orbslam3", "orbslam3-of", "orbslam3-of-u" (flowslam_run's --preset names).
 [[nodiscard]] inline std::string_view preset_name(Preset p) {
@@ -51,11 +54,14 @@ enum class FlowNet { flowgru, dis, oracle };
     case FlowNet::flowgru: return "flowgru";
     case FlowNet::dis: return "dis";
     case FlowNet::oracle: return "oracle";
+    case FlowNet::oracle_confidence: return "flowgru-oracle-confidence";
+    case FlowNet::oracle_correct: return "flowgru-oracle-correct";
   }
   return "?";
 }
 [[nodiscard]] inline std::optional<FlowNet> parse_flow(std::string_view s) {
-  for (const FlowNet f : {FlowNet::flowgru, FlowNet::dis, FlowNet::oracle})
+  for (const FlowNet f :
+       {FlowNet::flowgru, FlowNet::dis, FlowNet::oracle, FlowNet::oracle_confidence, FlowNet::oracle_correct})
     if (flow_name(f) == s) return f;
   return std::nullopt;
 }
@@ -120,21 +126,29 @@ struct RunSetup {
     return run_with(std::make_shared<flowslam::DisFlow>(
         flowslam::DisFlowOptions{cv::DISOpticalFlow::PRESET_MEDIUM, true}));
   }
-  if (setup.flow == FlowNet::oracle) {
+  const auto network = [&] {
+    return std::shared_ptr<flowslam::FlowGRUNet>(
+        flowslam::make_flow_gru(setup.flow_weights, setup.flow_prior_weights, setup.flow_options));
+  };
+  if (setup.flow == FlowNet::oracle || setup.flow == FlowNet::oracle_confidence ||
+      setup.flow == FlowNet::oracle_correct) {
+    const std::string flag = "--flow " + std::string(flow_name(setup.flow));
     std::optional<flowslam::sim::SequenceSpec> spec = flowslam::sim::read_sequence_spec(dataset.root());
     if (!spec) {
-      throw flowslam::Error("--flow oracle needs a synthetic suite sequence (a folder whose sequence.yaml names it, "
+      throw flowslam::Error(flag + " needs a synthetic suite sequence (a folder whose sequence.yaml names it, "
                             "as flowslam_render and flowslam_study write it); '" + dataset.root().string() +
                             "' is not one");
     }
     if (setup.options.faults.kidnap_at >= 0) {
-      throw flowslam::Error("--flow oracle follows the frames in order: it cannot be combined with a kidnap");
+      throw flowslam::Error(flag + " follows the frames in order: it cannot be combined with a kidnap");
     }
-    return run_with(std::make_shared<flowslam::sim::OracleFlow>(std::move(*spec)));
+    if (setup.flow == FlowNet::oracle) return run_with(std::make_shared<flowslam::sim::OracleFlow>(std::move(*spec)));
+    const auto kind = setup.flow == FlowNet::oracle_correct ? flowslam::sim::OracleConfidenceKind::correct
+                                                            : flowslam::sim::OracleConfidenceKind::laplace;
+    return run_with(
+        std::make_shared<flowslam::sim::OracleConfidence<flowslam::FlowGRUNet>>(network(), std::move(*spec), kind));
   }
-  return run_with(std::shared_ptr<flowslam::FlowGRUNet>(flowslam::make_flow_gru(setup.flow_weights,
-                                                                                 setup.flow_prior_weights,
-                                                                                 setup.flow_options)));
+  return run_with(network());
 }
 
 /// The record's identity (sequence, preset, flow, mode, run) for a run of `preset` under `setup`.
