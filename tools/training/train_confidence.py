@@ -166,7 +166,7 @@ def metrics(items, w, b, tau: float):
     return r
 
 
-def load_or_extract(path, model, prior, render_args, arrays_fn, aug, corners, seed):
+def load_or_extract(path, model, prior, arrays_fn, aug: bool, corners: int, seed: int):
     if os.path.exists(path):
         return torch.load(path)
     t0 = time.time()
@@ -223,8 +223,8 @@ def main():
         shutil.rmtree(d, ignore_errors=True)
         return arr
 
-    held = load_or_extract(os.path.join(a.work_dir, "heldout.pt"), model, prior, a, held_arrays, False, a.corners, 1)
-    train = load_or_extract(os.path.join(a.work_dir, "features.pt"), model, prior, a, train_arrays, True, a.corners, 2)
+    held = load_or_extract(os.path.join(a.work_dir, "heldout.pt"), model, prior, held_arrays, False, a.corners, 1)
+    train = load_or_extract(os.path.join(a.work_dir, "features.pt"), model, prior, train_arrays, True, a.corners, 2)
 
     w0 = model.update.head2.weight[2:4].detach().clone()
     b0 = model.update.head2.bias[2:4].detach().clone()
