@@ -15,6 +15,7 @@
 #include <sstream>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -253,14 +254,22 @@ TEMPLATE_TEST_CASE("the three presets relocalize after a kidnap to an earlier pl
   CHECK(compared >= 5);
 }
 
-TEST_CASE("OF with the oracle flow (sim::OracleFlow) on easy_00: every frame tracked, more matches than with DIS",
-          "[frontend][presets][oracle][integration]") {
-  // The ablation of flowslam_study --flow oracle: the association fed the sequence's exact flow.
-  const Segment& seg = easy_00();
+namespace {
+/// The flow variant's config at easy_00's rate and easy_00's spec over the test's frames, for the oracle ablations.
+std::pair<SlamConfig, sim::SequenceSpec> oracle_setup(const Segment& seg) {
   SlamConfig config = flow_variant_config();
   config.fps = seg.fps;
   sim::SequenceSpec spec = sim::sequence_spec("easy_00");
   spec.frames = kFrames;
+  return {config, spec};
+}
+}  // namespace
+
+TEST_CASE("OF with the oracle flow (sim::OracleFlow) on easy_00: every frame tracked, more matches than with DIS",
+          "[frontend][presets][oracle][integration]") {
+  // The ablation of flowslam_study --flow oracle: the association fed the sequence's exact flow.
+  const Segment& seg = easy_00();
+  const auto [config, spec] = oracle_setup(seg);
   OrbSlam3OFWith<sim::OracleFlow> oracle(make_camera(seg.calibration), vocabulary(), config,
                                          FlowAssociation<sim::OracleFlow>(std::make_shared<sim::OracleFlow>(spec)));
   const Figures f = run(oracle, seg);
@@ -283,10 +292,7 @@ TEST_CASE("OF-U with the oracle confidence (sim::OracleConfidence) on easy_00: D
   // The ablation of flowslam_study --flow flowgru-oracle-correct, with DIS as the network: its flow, the confidence
   // from its true error; the wrong matches then carry confidence 0 and create no map points.
   const Segment& seg = easy_00();
-  SlamConfig config = flow_variant_config();
-  config.fps = seg.fps;
-  sim::SequenceSpec spec = sim::sequence_spec("easy_00");
-  spec.frames = kFrames;
+  const auto [config, spec] = oracle_setup(seg);
   using Net = sim::OracleConfidence<DisFlow>;
   auto net = std::make_shared<Net>(std::make_shared<DisFlow>(dis()), spec, sim::OracleConfidenceKind::correct);
   OrbSlam3OFUWith<Net> slam(make_camera(seg.calibration), vocabulary(), config, FlowAssociation<Net>(net));
