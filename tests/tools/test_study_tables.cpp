@@ -224,9 +224,21 @@ TEST_CASE("a cell averages its runs and is '-' when any run is incomplete", "[st
   CHECK(c.runs == 3);
   CHECK(c.complete);
   CHECK(*c.ate_t == Approx(0.2));
+  CHECK(*c.ate_t_sem == Approx(0.1 / std::sqrt(3.0)));  // sample sd 0.1 over 3 runs
   CHECK(*c.ate_r_deg == Approx(2.0));
   CHECK(*c.ate_r_fitted_deg == Approx(1.0));
   CHECK(*c.ms_per_frame == Approx(30.0));
+  const study::StudyTables tc = study::build_tables({record("s", "orbslam3", 0, true, 0.1, 10.0),
+                                                     record("s", "orbslam3", 1, true, 0.2, 20.0),
+                                                     record("s", "orbslam3", 2, true, 0.3, 60.0)},
+                                                    {"s"}, {"orbslam3"});
+  study::StudyInfo three;
+  three.runs = 3;
+  const std::string md = study::tables_markdown(tc, three);
+  CHECK_THAT(md, Catch::Contains("| s | 0.2000 ± 0.0577 / 2.00 (1.00) |"));
+  CHECK_THAT(md, Catch::Contains("ATE_T ± the standard error of its mean"));
+  CHECK_THAT(study::tables_json(tc, three), Catch::Contains("\"ate_t\": 0.2") && Catch::Contains("\"ate_t_sem\": 0.0577"));
+  CHECK_FALSE(study::aggregate({record("s", "orbslam3", 0, true, 0.1, 10.0)}).ate_t_sem.has_value());
 
   const study::Cell d = study::aggregate({record("s", "orbslam3", 0, true, 0.1, 10.0),
                                           record("s", "orbslam3", 1, false, 0.9, 30.0)});

@@ -398,6 +398,8 @@ struct Cell {
   bool complete = false;      ///< every run complete
   bool truncated = false;     ///< scored before a dropped-frame gap
   std::optional<double> ate_t, ate_r_deg, ate_r_fitted_deg;  ///< means over the runs; set only when complete
+  /// The standard error of ate_t's mean (sample standard deviation / √runs); set when complete over ≥ 2 runs.
+  std::optional<double> ate_t_sem;
   std::optional<double> ms_per_frame;                        ///< mean over the runs, complete or not
   std::size_t incomplete_runs = 0;
 };
@@ -411,6 +413,17 @@ struct Cell {
     sum += *x;
   }
   return sum / static_cast<double>(v.size());
+}
+
+/// The standard error of the mean of a value over the runs (sample standard deviation / √n): how far a threaded
+/// study's mean may be off (the paper averages 3 runs); nullopt with fewer than 2 runs or when any run lacks it.
+[[nodiscard]] inline std::optional<double> standard_error_of(const std::vector<std::optional<double>>& v) {
+  const std::optional<double> m = mean_of(v);
+  if (!m || v.size() < 2) return std::nullopt;
+  double ss = 0.0;
+  for (const auto& x : v) ss += (*x - *m) * (*x - *m);
+  const double n = static_cast<double>(v.size());
+  return std::sqrt(ss / (n - 1.0) / n);
 }
 
 /// Aggregates the runs of one cell: '-' (complete false) when any run did not track the whole sequence.
@@ -433,6 +446,7 @@ struct Cell {
   c.ms_per_frame = mean_of(ms);
   if (c.complete) {
     c.ate_t = mean_of(t);
+    c.ate_t_sem = standard_error_of(t);
     c.ate_r_deg = mean_of(r);
     c.ate_r_fitted_deg = mean_of(f);
   }
@@ -521,14 +535,16 @@ inline std::string format(const char* fmt, double v) {
   return b;
 }
 
-/// "0.1234 / 0.45 (0.40)" — ATE_T [m] / ATE_R [deg] (orientation-fitted ATE_R); "-" when not complete; "…" not run.
+/// "0.1234 / 0.45 (0.40)" — ATE_T [m] / ATE_R [deg] (orientation-fitted ATE_R), "0.1234 ± 0.0056 / …" with the
+/// standard error of ATE_T's mean over several runs; "-" when not complete; "…" not run.
 inline std::string ate_text(std::size_t runs, bool complete, bool truncated, const std::optional<double>& t,
-                            const std::optional<double>& r, const std::optional<double>& f) {
+                            const std::optional<double>& r, const std::optional<double>& f,
+                            const std::optional<double>& t_sem = std::nullopt) {
   if (runs == 0) return "…";
   if (!complete) return "-";
   if (!t) return "(no GT)";
-  std::string s = format("%.4f", *t) + " / " + (r ? format("%.2f", *r) : "?") + " (" + (f ? format("%.2f", *f) : "?") +
-                  ")";
+  std::string s = format("%.4f", *t) + (t_sem ? " ± " + format("%.4f", *t_sem) : std::string()) + " / " +
+                  (r ? format("%.2f", *r) : "?") + " (" + (f ? format("%.2f", *f) : "?") + ")";
   return truncated ? s + "*" : s;
 }
 
@@ -557,7 +573,8 @@ inline std::string opt_text(const char* fmt, const std::optional<double>& v) { r
   o << "# " << info.title << "\n\n";
   if (!info.command.empty()) o << "```sh\n" << info.command << "\n```\n\n";
   o << info.mode << " mode, " << info.runs << (info.runs == 1 ? " run" : " runs") << " per system and sequence"
-    << (info.runs > 1 ? " (the entries are means over the runs)" : "") << ".\n\n";
+    << (info.runs > 1 ? " (the entries are means over the runs, ATE_T ± the standard error of its mean)" : "")
+    << ".\n\n";
   std::map<std::string, int> builds;
   bool any_build = false;
   for (const RunRecord& r : t.records) {
@@ -576,7 +593,8 @@ inline std::string opt_text(const char* fmt, const std::optional<double>& v) { r
     o << "| " << seq << " |";
     for (const std::string& sys : t.systems) {
       const Cell& c = t.cell(seq, sys);
-      o << " " << detail::ate_text(c.runs, c.complete, c.truncated, c.ate_t, c.ate_r_deg, c.ate_r_fitted_deg) << " |";
+      o << " " << detail::ate_text(c.runs, c.complete, c.truncated, c.ate_t, c.ate_r_deg, c.ate_r_fitted_deg, c.ate_t_sem)
+        << " |";
     }
     o << "\n";
   }
@@ -662,7 +680,8 @@ inline std::string opt_text(const char* fmt, const std::optional<double>& v) { r
       o << (first ? "\n    " : ",\n    ") << "{\"sequence\": " << quote(seq) << ", \"system\": " << quote(sys)
         << ", \"runs\": " << c.runs << ", \"complete\": " << (c.runs > 0 && c.complete ? "true" : "false")
         << ", \"incomplete_runs\": " << c.incomplete_runs << ", \"truncated\": " << (c.truncated ? "true" : "false")
-        << ", \"ate_t\": " << number(c.ate_t) << ", \"ate_r_deg\": " << number(c.ate_r_deg)
+        << ", \"ate_t\": " << number(c.ate_t) << ", \"ate_t_sem\": " << number(c.ate_t_sem)
+        << ", \"ate_r_deg\": " << number(c.ate_r_deg)
         << ", \"ate_r_fitted_deg\": " << number(c.ate_r_fitted_deg) << ", \"ms_per_frame\": "
         << number(c.ms_per_frame) << "}";
       first = false;
