@@ -65,8 +65,8 @@ class OracleConfidence {
     if (exact_.width != out.width || exact_.height != out.height)
       throw Error("OracleConfidence: the network's flow and the sequence differ in size");
     const std::size_t plane = out.plane();
+    float* c = out.confidence.data();
     for (std::size_t k = 0; k < plane; ++k) {
-      float* c = out.confidence.data();
       if (exact_.confidence[k] == 0.0f) {  // OracleFlow's mark of an undefined pixel (both axes)
         c[k] = c[plane + k] = 0.0f;
         continue;
@@ -81,8 +81,6 @@ class OracleConfidence {
       }
     }
   }
-
-  [[nodiscard]] Net& network() noexcept { return *net_; }
 
  private:
   std::shared_ptr<Net> net_;
