@@ -255,11 +255,12 @@ void association_figures(const std::vector<Keypoint>& source, const std::vector<
     r.assoc_keypoints += 1;
     r.assoc_redetected += closest(truth) >= 0 ? 1 : 0;
     const int net = closest(kp.pt + f.flow_at(kp.pt));
+    const bool right = near_truth(net, truth);
     r.assoc_matched += net >= 0 ? 1 : 0;
-    r.assoc_correct += near_truth(net, truth) ? 1 : 0;
+    r.assoc_correct += right ? 1 : 0;
     if (net >= 0) {
       const Vec2f c = f.confidence_at(kp.pt);
-      (near_truth(net, truth) ? r.assoc_conf_correct : r.assoc_conf_wrong).push_back(std::min(c.x(), c.y()));
+      (right ? r.assoc_conf_correct : r.assoc_conf_wrong).push_back(std::min(c.x(), c.y()));
     }
     r.assoc_dis_correct += near_truth(closest(kp.pt + fd.flow_at(kp.pt)), truth) ? 1 : 0;
   }

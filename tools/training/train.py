@@ -84,6 +84,16 @@ def load_chunk(d: str, ds: int):
     return [np.concatenate(a, 0) for a in out]
 
 
+def render_pairs(render: str, out: str, pairs: int, seed: int, crop: str, texture_dir: str = "") -> None:
+    """One generator call into a fresh folder `out`: `pairs` training pairs of `seed` in one shard (raises on failure)."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [render, "--training-pairs", out, "--pairs", str(pairs), "--per-shard", str(pairs), "--crop", crop,
+           "--seed", str(seed), "--quiet"]
+    if texture_dir:
+        cmd += ["--texture-dir", texture_dir]
+    subprocess.run(cmd, check=True, env=dict(os.environ, OPENCV_FOR_THREADS_NUM="1"))
+
+
 class Producer(threading.Thread):
     """Runs the generator chunk by chunk into work_dir; a finished chunk is renamed chunk_NNNNNN."""
 
@@ -413,10 +423,7 @@ def main():
     hpath = os.path.join(a.work_dir, f"heldout_seed{HELDOUT_SEED}_{a.crop}_{a.heldout}_ds{cfg.downsample}.npz")
     if not os.path.exists(hpath):
         hd = os.path.join(a.work_dir, "heldout_tmp")
-        shutil.rmtree(hd, ignore_errors=True)
-        subprocess.run([a.render, "--training-pairs", hd, "--pairs", str(a.heldout), "--per-shard", str(a.heldout),
-                        "--crop", a.crop, "--seed", str(HELDOUT_SEED), "--quiet"], check=True,
-                       env=dict(os.environ, OPENCV_FOR_THREADS_NUM="1"))
+        render_pairs(a.render, hd, a.heldout, HELDOUT_SEED, a.crop)
         np.savez(hpath, *load_chunk(hd, cfg.downsample))
         shutil.rmtree(hd, ignore_errors=True)
     hz = np.load(hpath)

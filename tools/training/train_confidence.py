@@ -30,7 +30,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
 import sys
 import time
 
@@ -42,18 +41,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import flowgru as fg  # noqa: E402
 from export import export, export_cascade_testvector, load_weights  # noqa: E402
 from safetensors_io import read_safetensors  # noqa: E402
-from train import MAX_FLOW_PX, augment, load_chunk, log, prior_seed  # noqa: E402
+from train import MAX_FLOW_PX, augment, load_chunk, log, prior_seed, render_pairs  # noqa: E402
 
 CORRECT_PX = 2.0  #: FlowAssociation's radius: a flow within 2 px of the truth finds the right keypoint
-
-
-def render_pairs(render: str, out: str, pairs: int, seed: int, crop: str, texture_dir: str = "") -> None:
-    shutil.rmtree(out, ignore_errors=True)
-    cmd = [render, "--training-pairs", out, "--pairs", str(pairs), "--per-shard", str(pairs), "--crop", crop,
-           "--seed", str(seed), "--quiet"]
-    if texture_dir:
-        cmd += ["--texture-dir", texture_dir]
-    subprocess.run(cmd, check=True, env=dict(os.environ, OPENCV_FOR_THREADS_NUM="1"))
 
 
 def corner_mask(gray, count: int):
