@@ -9,6 +9,7 @@
 #include "flowslam/core/error.hpp"
 #include "flowslam/flow/flow_estimator.hpp"
 #include "flowslam/flow/flow_field.hpp"
+#include "flowslam/flow/flow_gru.hpp"
 #include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/version.hpp"
 
@@ -38,8 +39,8 @@ class OracleConfidence {
     OracleFlow::FrameFeatures exact;
   };
 
-  /// b0 = 2 / ln(1/0.3) px, FlowGRUNet::kB0: c > 0.3 ⟺ |e| < 2 px.
-  static inline const float kB0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
+  /// FlowGRUNet's b0 = 2 / ln(1/0.3) px: c > 0.3 ⟺ |e| < 2 px.
+  static inline const float kB0 = FlowGRUNet::kB0;
   /// FlowAssociation's radius: a flow this close to the truth finds the right keypoint.
   static constexpr float kCorrectPx = 2.0f;
 
