@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Tests of sim/ sequences: suites, conditions, revisits, dropped frames, the TartanAir writer (read back
 // by the io reader), flow statistics, training-pair shards.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <set>
 
@@ -218,6 +220,44 @@ TEST_CASE("TartanAir writer: files, shapes, NED poses read back by the io reader
   // Gravity: the NED file's z axis is down (the world's y is down, scene z up).
   const Vec3d up_world = sim::SequenceGenerator::T_world_scene().so3() * Vec3d(0, 0, 1);
   CHECK((up_world - Vec3d(0, -1, 0)).norm() < 1e-12);
+}
+
+TEST_CASE("TartanAir writer: flow_gt/kK KITTI PNGs decode to the generator's flow at 1/64 px", "[sim][writer]") {
+  const auto dir = temp_dir("writer_flow_gt");
+  auto spec = simtest::small(sim::sequence_spec("easy_00"), 80, 60, 64);
+  spec.frames = 6;
+  sim::SequenceGenerator gen(spec);
+  sim::WriteOptions opt;
+  opt.depth = false;
+  opt.flow_gt_ks = {1, 4};  // pairs from every 4th frame: k = 1: 0→1, 4→5; k = 4: 0→4 (4→8 is past the end)
+  sim::write_sequence(gen, dir, opt);
+  CHECK(std::filesystem::exists(dir / "flow_gt" / "k1" / "000000_000001.png"));
+  CHECK(std::filesystem::exists(dir / "flow_gt" / "k1" / "000004_000005.png"));
+  CHECK_FALSE(std::filesystem::exists(dir / "flow_gt" / "k1" / "000001_000002.png"));
+  CHECK_FALSE(std::filesystem::exists(dir / "flow_gt" / "k4" / "000004_000008.png"));
+  const cv::Mat png = cv::imread((dir / "flow_gt" / "k4" / "000000_000004.png").string(), cv::IMREAD_UNCHANGED);
+  REQUIRE(png.type() == CV_16UC3);
+  REQUIRE(png.size() == cv::Size(80, 60));
+  const sim::FlowGt gt = gen.flow(0, 4);
+  int valid = 0;
+  double max_err = 0.0, max_flow = 0.0;
+  for (int y = 0; y < 60; ++y)
+    for (int x = 0; x < 80; ++x) {
+      const cv::Vec3w p = png.at<cv::Vec3w>(y, x);  // OpenCV's order: valid, v, u
+      const bool ok = gt.mask.at<std::uint8_t>(y, x) != 0;
+      CHECK((p[0] == 1) == ok);
+      if (!ok) {
+        CHECK(p == cv::Vec3w(0, 0, 0));
+        continue;
+      }
+      ++valid;
+      const cv::Vec2f f = gt.flow.at<cv::Vec2f>(y, x);
+      max_err = std::max({max_err, std::abs((p[2] - 32768.0) / 64.0 - f[0]), std::abs((p[1] - 32768.0) / 64.0 - f[1])});
+      max_flow = std::max(max_flow, static_cast<double>(std::hypot(f[0], f[1])));
+    }
+  CHECK(valid > 1000);
+  CHECK(max_flow > 1.0);  // the pair moves: the check is not about zeros
+  CHECK(max_err <= 0.5 / 64.0 + 1e-6);
 }
 
 TEST_CASE("flow statistics: exact percentiles and tail fractions, suites ordered by flow size", "[sim][stats]") {

@@ -29,6 +29,7 @@
 #include "flowslam/eval/statistics.hpp"
 #include "flowslam/frontend/flow_association.hpp"
 #include "flowslam/flow/dis_flow.hpp"
+#include "flowslam/flow/edge_aware_fill.hpp"
 #include "flowslam/flow/flow_gru.hpp"
 
 namespace fs = std::filesystem;
@@ -37,9 +38,9 @@ using namespace flowslam;
 namespace {
 
 constexpr const char* kUsage = R"(usage:
-  flowslam_flow --pair A B --out flow.png [--weights W [--prior-weights P] [--droid-fnet F]] [--dis]
-  flowslam_flow --eval DIR --json FILE [--weights W [--prior-weights P] [--droid-fnet F]] [--sparsification PNG]
-                [--max-pairs N]
+  flowslam_flow --pair A B --out flow.png [--weights W [--prior-weights P] [--droid-fnet F]] [--dis | --fill]
+  flowslam_flow --eval DIR --json FILE [--weights W [--prior-weights P] [--droid-fnet F]] [--fill]
+                [--sparsification PNG] [--max-pairs N]
                 [--ks 1,2,4,8]
 
 --pair   dense flow A → B (8-bit images, converted to gray) with the FlowGRU network (or --dis: OpenCV DIS
@@ -61,6 +62,10 @@ constexpr const char* kUsage = R"(usage:
                --weights models/flow_fine/flowgru_s_fine.safetensors --prior-weights models/flow/flowgru_s.safetensors)
 --droid-fnet F  DROID's feature encoder, for a network that matches with it (models/flow_droid; default:
                ../shared/data/weights/droid_encoders/droid_fnet.safetensors beside the source tree)
+--fill         the network's flow where it is forward-backward consistent (Sundaram et al.'s test) and EpicFlow's
+               edge-aware interpolation of those pixels elsewhere (EdgeAwareFill, docs/flow.md); also for --pair.
+               ms_per_pair then includes the backward pass and the interpolation
+--fill-confidence   the same, keeping the pixels with c_x·c_y ≥ 0.09 instead (no backward pass)
 --sparsification PNG   also draw the sparsification curves (EPE of the x % most confident pixels vs x)
 --max-pairs N  evaluate only the first N pairs of each k (quick checks)
 )";
@@ -119,7 +124,8 @@ cv::Mat colour_flow(const FlowField& f) {
 }
 
 int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs::path& weights,
-             const fs::path& prior_weights, const FlowGRUOptions& net_options, bool use_dis) {
+             const fs::path& prior_weights, const FlowGRUOptions& net_options, bool use_dis, bool fill,
+             const EdgeAwareFillOptions& fill_options) {
   const cv::Mat g1 = read_gray(a);
   const cv::Mat g2 = read_gray(b);
   FlowField f;
@@ -127,6 +133,9 @@ int run_pair(const fs::path& a, const fs::path& b, const fs::path& out, const fs
   if (use_dis) {
     DisFlow dis;
     f = dis.estimate(dis.prepare(g1), dis.prepare(g2));
+  } else if (fill) {
+    EdgeAwareFill<FlowGRUNet> filled(make_flow_gru(weights, prior_weights, net_options), fill_options);
+    f = filled.estimate(filled.prepare(view_of(g1)), filled.prepare(view_of(g2)));
   } else {
     const auto net = make_flow_gru(weights, prior_weights, net_options);
     f = net->estimate(net->prepare(view_of(g1)), net->prepare(view_of(g2)));
@@ -160,6 +169,7 @@ struct KResult {
   std::vector<float> assoc_conf_correct, assoc_conf_wrong;
   std::vector<double> ms_stream, ms_cold, ms_dis, ms_lk, cpu_ms_stream;
   double iterations_sum = 0;
+  double fill_seeds = 0, filled_fraction = 0;  ///< --fill: seeds per pair, fraction of the pixels interpolated
   std::vector<PixelStat> pixels;
   double epe_top25 = 0;
   std::vector<double> sparsification;  ///< EPE of the top x % for x = 1..100
@@ -271,12 +281,16 @@ double mean_of(const std::vector<float>& v) {
 }
 
 int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights, const fs::path& prior_weights,
-             const FlowGRUOptions& net_options, const fs::path& sparsification, int max_pairs, const std::vector<int>& ks) {
+             const FlowGRUOptions& net_options, bool fill, const EdgeAwareFillOptions& fill_options,
+             const fs::path& sparsification, int max_pairs,
+             const std::vector<int>& ks) {
   cv::setNumThreads(1);
-  const auto owned = make_flow_gru(weights, prior_weights, net_options);  // stop rule (0.5 px / 20), one thread
+  const std::shared_ptr<FlowGRUNet> owned = make_flow_gru(weights, prior_weights, net_options);  // stop rule, 1 thread
   FlowGRUNet& net = *owned;
-  const std::string network =
-      net.prior() ? net.prior()->config().name + " -> " + net.config().name : net.config().name;
+  EdgeAwareFill<FlowGRUNet> filler(owned, fill_options);
+  const std::string network = (net.prior() ? net.prior()->config().name + " -> " + net.config().name : net.config().name) +
+                              (fill ? " + edge-aware fill" : "");
+  std::size_t filled_pixels = 0, fill_seeds = 0;
   DisFlow dis;              // PRESET_MEDIUM, confidence 1
   std::vector<KResult> results;
   std::map<int, cv::Mat> gray_cache;
@@ -318,6 +332,11 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
       const double cpu0 = thread_cpu_ms();
       net.prepare(view_of(g2), fb);
       net.estimate(fa, fb, f);
+      if (fill) {
+        filler.complete(fa, fb, g1, g2, f);
+        filled_pixels += filler.filled_pixels();
+        fill_seeds += filler.seeds();
+      }
       const double ms_b = ms_since(t0);
       r.cpu_ms_stream.push_back(thread_cpu_ms() - cpu0);
       r.ms_stream.push_back(ms_b);
@@ -402,6 +421,12 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
                 r.assoc_keypoints / std::max(1, r.pairs), r.assoc_redetected / na, r.assoc_matched / na,
                 r.assoc_correct / na, r.assoc_dis_correct / na, mean_of(r.assoc_conf_correct),
                 mean_of(r.assoc_conf_wrong), ranking_auc(r.assoc_conf_correct, r.assoc_conf_wrong));
+    r.fill_seeds = static_cast<double>(fill_seeds) / std::max(1, r.pairs);
+    r.filled_fraction = static_cast<double>(filled_pixels) / (static_cast<double>(f.plane()) * std::max(1, r.pairs));
+    filled_pixels = fill_seeds = 0;
+    if (fill)
+      std::printf("     edge-aware fill: %.0f seeds/pair, %.3f of the pixels interpolated\n", r.fill_seeds,
+                  r.filled_fraction);
     std::fflush(stdout);
     results.push_back(std::move(r));
   }
@@ -433,6 +458,7 @@ int run_eval(const fs::path& dir, const fs::path& json, const fs::path& weights,
        << ", \"cpu_ms_per_pair\": " << median(r.cpu_ms_stream) << ", \"ms_per_pair_cold\": " << median(r.ms_cold) << ", \"dis_ms_per_pair\": " << median(r.ms_dis)
        << ", \"lk_ms_per_pair\": " << median(r.ms_lk)
        << ", \"grid_oracle_corners_within_2px\": " << r.oracle_ok / std::max(1.0, r.corners);
+    if (fill) js << ", \"fill_seeds_per_pair\": " << r.fill_seeds << ", \"filled_fraction\": " << r.filled_fraction;
     const double na = std::max(1.0, r.assoc_keypoints);
     js << ", \"association\": {\"keypoints\": " << static_cast<long long>(r.assoc_keypoints)
        << ", \"redetected_within_2px\": " << r.assoc_redetected / na << ", \"matched\": " << r.assoc_matched / na
@@ -464,6 +490,8 @@ int main(int argc, char** argv) {
     FlowGRUOptions net_options;  // defaults: stop rule (0.5 px / 20 iterations), one thread
     net_options.droid_fnet = FLOWSLAM_DEFAULT_DROID_FNET;
     bool use_dis = false;
+    bool fill = false;
+    EdgeAwareFillOptions fill_options;
     int max_pairs = 0;
     std::vector<int> ks{1, 2, 4, 8};
     for (std::size_t i = 0; i < args.size(); ++i) {
@@ -497,6 +525,11 @@ int main(int argc, char** argv) {
         for (std::string t; std::getline(s, t, ',');) ks.push_back(std::stoi(t));
       } else if (a == "--dis") {
         use_dis = true;
+      } else if (a == "--fill") {
+        fill = true;
+      } else if (a == "--fill-confidence") {
+        fill = true;
+        fill_options.keep = EdgeAwareFillOptions::Keep::confidence;
       } else if (a == "--help" || a == "-h") {
         std::cout << kUsage;
         return 0;
@@ -506,11 +539,11 @@ int main(int argc, char** argv) {
     }
     if (!pair_a.empty()) {
       if (out.empty()) throw Error("--pair needs --out");
-      return run_pair(pair_a, pair_b, out, weights, prior_weights, net_options, use_dis);
+      return run_pair(pair_a, pair_b, out, weights, prior_weights, net_options, use_dis, fill, fill_options);
     }
     if (!eval_dir.empty()) {
       if (json.empty()) throw Error("--eval needs --json");
-      return run_eval(eval_dir, json, weights, prior_weights, net_options, sparsification, max_pairs, ks);
+      return run_eval(eval_dir, json, weights, prior_weights, net_options, fill, fill_options, sparsification, max_pairs, ks);
     }
     std::cerr << kUsage;
     return 2;

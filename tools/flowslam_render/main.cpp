@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -24,12 +25,14 @@ namespace {
 
 const char* kUsage =
     "usage: flowslam_render --list\n"
-    "       flowslam_render --sequence NAME --out DIR [--frames N] [--flow] [--seed S] [--no-depth]\n"
+    "       flowslam_render --sequence NAME --out DIR [--frames N] [--flow] [--flow-gt K,K,...] [--seed S] [--no-depth]\n"
     "       flowslam_render --suite tartan-like|fpv-like --out DIR [--frames N] [--flow] [--seed S]\n"
     "       flowslam_render (--sequence NAME | --suite SUITE) --stats [--stride K] [--gap K]   (JSON on stdout)\n"
     "       flowslam_render --contact-sheet FILE.png [--suite SUITE]\n"
     "       flowslam_render --training-pairs DIR [--pairs N] [--per-shard M] [--crop WxH] [--seed S]\n"
-    "options: --texture-dir DIR  use the images below DIR (recursively) as extra textures, also for --training-pairs\n"
+    "options: --flow-gt 1,2,4,8    also flow_gt/kK/I_J.png (KITTI 16-bit) from every 4th frame i to i + K, the\n"
+    "                          layout of the hospital flow set (flowslam_flow --eval reads it)\n"
+    "         --texture-dir DIR  use the images below DIR (recursively) as extra textures, also for --training-pairs\n"
     "         --quiet            no progress bar\n";
 
 struct Args {
@@ -37,6 +40,7 @@ struct Args {
   std::optional<std::string> sequence, suite, out, contact_sheet, training_pairs, texture_dir;
   std::optional<int> frames;
   std::optional<std::uint64_t> seed;
+  std::vector<int> flow_gt_ks;
   int stride = 10, gap = 1, pairs = 1000, per_shard = 256, crop_w = 256, crop_h = 192;
 };
 
@@ -66,6 +70,10 @@ Args parse(int argc, char** argv) {
     };
     if (k == "--list") a.list = true;
     else if (k == "--flow") a.flow = true;
+    else if (k == "--flow-gt") {
+      std::stringstream list(value());
+      for (std::string t; std::getline(list, t, ',');) a.flow_gt_ks.push_back(to_int(k, t));
+    }
     else if (k == "--stats") a.stats = true;
     else if (k == "--quiet") a.quiet = true;
     else if (k == "--no-depth") a.no_depth = true;
@@ -224,6 +232,7 @@ int main(int argc, char** argv) {
       const Progress prog(s.name, a.quiet);
       sim::WriteOptions wo;
       wo.flow = a.flow;
+      wo.flow_gt_ks = a.flow_gt_ks;
       wo.depth = !a.no_depth;
       wo.progress = [&](int d, int t) { prog(d, t); };
       sim::write_sequence(gen, dir, wo);

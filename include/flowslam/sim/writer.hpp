@@ -2,11 +2,15 @@
 // flowslam/sim: writes a generated sequence in TartanAir's folder format (plus sequence.yaml, times.txt).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -23,6 +27,11 @@ namespace sim {
 struct WriteOptions {
   bool flow = false;   ///< also write flow/%06d_%06d_flow.npy and _mask.npy for consecutive frames
   bool depth = true;   ///< write depth_left/%06d_left_depth.npy
+  /// Frame gaps k of a TartanAir-style flow benchmark: flow_gt/k{k}/%06d_%06d.png (KITTI 16-bit, see
+  /// write_kitti_flow) from frame i to i + k for i = 0, flow_gt_stride, 2·flow_gt_stride, … (the layout of
+  /// ../shared/data/tartanair_hospital_P000_189/flow_gt, which flowslam_flow --eval reads). Empty: none.
+  std::vector<int> flow_gt_ks;
+  int flow_gt_stride = 4;  ///< the hospital set's: pairs start every 4th frame
   /// Called after each frame with (frames done, total).
   std::function<void(int, int)> progress;
 };
@@ -83,6 +92,22 @@ inline void write_sequence_yaml(const std::filesystem::path& path, const Sequenc
   if (!f) throw Error("error while writing " + path.string());
 }
 
+/// Writes a flow as a KITTI 16-bit PNG: R = u·64 + 2¹⁵, G = v·64 + 2¹⁵ (rounded, clamped to 16 bits, so ±512 px at
+/// 1/64 px), B = 1 where valid; 0 in all three at invalid pixels.
+inline void write_kitti_flow(const std::filesystem::path& path, const FlowGt& gt) {
+  cv::Mat png(gt.flow.size(), CV_16UC3, cv::Scalar::all(0));
+  const auto encode = [](double d) {
+    return static_cast<std::uint16_t>(std::clamp(std::lround(d * 64.0 + 32768.0), 0L, 65535L));
+  };
+  for (int y = 0; y < png.rows; ++y)
+    for (int x = 0; x < png.cols; ++x) {
+      if (gt.mask.at<std::uint8_t>(y, x) == 0) continue;
+      const cv::Vec2f f = gt.flow.at<cv::Vec2f>(y, x);
+      png.at<cv::Vec3w>(y, x) = cv::Vec3w(1, encode(f[1]), encode(f[0]));  // OpenCV's order: B, G, R
+    }
+  if (!cv::imwrite(path.string(), png)) throw Error("cannot write " + path.string());
+}
+
 /// Writes the whole sequence into `dir` (created): image_left/%06d_left.png (8-bit gray),
 /// depth_left/%06d_left_depth.npy (float32 z-depth, m), flow/%06d_%06d_flow.npy + _mask.npy (with
 /// opt.flow), pose_left.txt (TartanAir NED: tartanair_ned_from_optical of T_world_cam), times.txt (one
@@ -118,6 +143,14 @@ inline void write_sequence(SequenceGenerator& gen, const std::filesystem::path& 
   }
   write_trajectory(dir / "pose_left.txt", traj, TrajectoryFormat::tartanair);
   write_sequence_yaml(dir / "sequence.yaml", gen);
+  if (opt.flow_gt_stride < 1) throw Error("write_sequence: flow_gt_stride must be positive");
+  for (const int k : opt.flow_gt_ks) {
+    if (k < 1) throw Error("write_sequence: flow_gt_ks must be positive");
+    const fs::path kdir = dir / "flow_gt" / ("k" + std::to_string(k));
+    fs::create_directories(kdir);
+    for (int i = 0; i + k < n; i += opt.flow_gt_stride)
+      write_kitti_flow(kdir / (frame_name(i) + "_" + frame_name(i + k) + ".png"), gen.flow(i, i + k));
+  }
 }
 
 }  // namespace sim
