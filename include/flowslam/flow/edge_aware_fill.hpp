@@ -20,8 +20,8 @@
 
 FLOWSLAM_BEGIN_NAMESPACE
 
-/// Settings of EdgeAwareFill. The constants are fixed from the association and the network's grid, not fitted to any
-/// evaluation set.
+/// Settings of EdgeAwareFill. The constants come from the literature (Sundaram et al., OpenCV's defaults), the fine
+/// network's grid and FlowGRUNet's b0; none was fitted to an evaluation set.
 struct EdgeAwareFillOptions {
   /// Which of the estimator's pixels are kept (and seed the interpolation): those that pass the forward-backward
   /// test below (a second, backward, estimate per pair), or those the estimator itself is confident of.
@@ -50,16 +50,17 @@ struct EdgeAwareFillOptions {
 /// consistent pixels (Revaud, Weinzaepfel, Harchaoui, Schmid, "EpicFlow", CVPR 2015: locally-weighted affine fits
 /// over the seeds nearest in geodesic distance along the source frame's edges; OpenCV's
 /// `cv::ximgproc::EdgeAwareInterpolator` with its defaults, K = 128 neighbours, σ = 0.05, RANSAC and the
-/// fast-global-smoother post-processing). A network's flow on a large textureless surface is a guess that does not
-/// survive the backward pass; the surface's true flow is the smooth continuation of the flow along its textured
-/// borders, which is what the interpolation computes.
+/// fast-global-smoother post-processing). A network's flow on a large textureless surface of a real image is often a
+/// guess that does not survive the backward pass; the surface's true flow is then the smooth continuation of the flow
+/// along its textured borders, which is what the interpolation computes. Where the estimator is right but its backward
+/// flow is not (our renders at large displacements), the fill makes the flow worse: docs/flow.md has both.
 ///
 /// Confidence: per axis c_net · exp(−|e_axis| / b0), with e the forward-backward inconsistency of the network's flow,
 /// so that the interpolated pixels (inconsistent by construction) rank below the kept ones. Costs a second,
-/// backward, estimate per pair (the frames' features are reused) and the interpolation (≈ 0.1 s at 640×480).
+/// backward, estimate per pair (the frames' features are reused) and the interpolation (≈ 45 ms of CPU at 640×480).
 ///
 /// **Contract.** As `Net`'s; FrameFeatures also keep the 8-bit frame (the interpolation's edges). One thread at a
-/// time (OpenCV's own threading setting applies to the interpolator).
+/// time (OpenCV's own threading setting applies to the interpolator, which allocates on every call).
 template <FlowEstimator Net>
 class EdgeAwareFill {
  public:
