@@ -57,7 +57,7 @@ struct EdgeAwareFillOptions {
 ///
 /// Confidence: per axis c_net · exp(−|e_axis| / b0), with e the forward-backward inconsistency of the network's flow,
 /// so that the interpolated pixels (inconsistent by construction) rank below the kept ones. Costs a second,
-/// backward, estimate per pair (the frames' features are reused) and the interpolation (≈ 45 ms of CPU at 640×480).
+/// backward, estimate per pair (the frames' features are reused) and the interpolation (35–50 ms of CPU at 640×480).
 ///
 /// **Contract.** As `Net`'s; FrameFeatures also keep the 8-bit frame (the interpolation's edges). One thread at a
 /// time (OpenCV's own threading setting applies to the interpolator, which allocates on every call).
