@@ -22,7 +22,7 @@ struct DisFlowOptions {
   int preset = cv::DISOpticalFlow::PRESET_MEDIUM;  ///< PRESET_ULTRAFAST, PRESET_FAST or PRESET_MEDIUM (OpenCV defaults)
   /// false: confidence 1 everywhere (DIS has no confidence of its own). true: also run DIS to → from and set
   /// c_axis = exp(−|e_axis| / b0) with e = f_fwd(p) + f_bwd(p + f_fwd(p)) the forward-backward inconsistency and
-  /// b0 = FlowGRUNet's 1.661 px (so c > 0.3 ⟺ |e_axis| < 2 px); costs a second DIS call.
+  /// b0 = kConfidenceB0 = 1.661 px, FlowGRUNet's (so c > 0.3 ⟺ |e_axis| < 2 px); costs a second DIS call.
   bool forward_backward_confidence = false;
 };
 
@@ -62,49 +62,46 @@ class DisFlow {
     if (from.gray.size() != to.gray.size() || from.gray.empty())
       throw Error("DisFlow::estimate: frames of different sizes (or empty)");
     dis_->calc(from.gray, to.gray, fwd_);
-    const int w = from.gray.cols;
-    const int h = from.gray.rows;
-    out.resize(w, h);
-    out.iterations = 0;
-    const std::size_t plane = out.plane();
-    for (int y = 0; y < h; ++y) {
-      const auto* row = fwd_.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < w; ++x) {
-        const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
-        out.flow[i] = row[x][0];
-        out.flow[plane + i] = row[x][1];
-      }
-    }
+    copy_planar(fwd_, out);
     if (!options_.forward_backward_confidence) {
       std::fill(out.confidence.begin(), out.confidence.end(), 1.0f);
       return;
     }
     dis_->calc(to.gray, from.gray, bwd_);
-    const float b0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
-    for (int y = 0; y < h; ++y) {
-      const auto* row = fwd_.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < w; ++x) {
-        const float px = std::clamp(static_cast<float>(x) + row[x][0], 0.0f, static_cast<float>(w - 1));
-        const float py = std::clamp(static_cast<float>(y) + row[x][1], 0.0f, static_cast<float>(h - 1));
-        const int x0 = std::min(static_cast<int>(px), w - 2 < 0 ? 0 : w - 2);
-        const int y0 = std::min(static_cast<int>(py), h - 2 < 0 ? 0 : h - 2);
-        const float ax = px - static_cast<float>(x0);
-        const float ay = py - static_cast<float>(y0);
-        const int x1 = std::min(x0 + 1, w - 1);
-        const int y1 = std::min(y0 + 1, h - 1);
-        const cv::Vec2f b = (1.0f - ay) * ((1.0f - ax) * bwd_.at<cv::Vec2f>(y0, x0) + ax * bwd_.at<cv::Vec2f>(y0, x1)) +
-                            ay * ((1.0f - ax) * bwd_.at<cv::Vec2f>(y1, x0) + ax * bwd_.at<cv::Vec2f>(y1, x1));
-        const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
-        out.confidence[i] = std::exp(-std::abs(row[x][0] + b[0]) / b0);
-        out.confidence[plane + i] = std::exp(-std::abs(row[x][1] + b[1]) / b0);
+    copy_planar(bwd_, backward_);
+    const std::size_t plane = out.plane();
+    for (int y = 0; y < out.height; ++y)
+      for (int x = 0; x < out.width; ++x) {
+        const Vec2f f = out.flow_at(x, y);
+        const Vec2f e = f + backward_.flow_at(Vec2f(static_cast<float>(x), static_cast<float>(y)) + f);
+        const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(out.width) + static_cast<std::size_t>(x);
+        out.confidence[i] = confidence_of_error(e.x());
+        out.confidence[plane + i] = confidence_of_error(e.y());
+      }
+  }
+
+ private:
+  /// DIS's interleaved CV_32FC2 flow into `out`'s planar maps (confidence untouched, iterations 0).
+  static void copy_planar(const cv::Mat& flow, FlowField& out) {
+    out.resize(flow.cols, flow.rows);
+    out.iterations = 0;
+    const std::size_t plane = out.plane();
+    for (int y = 0; y < flow.rows; ++y) {
+      const auto* row = flow.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < flow.cols; ++x) {
+        const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(flow.cols) + static_cast<std::size_t>(x);
+        out.flow[i] = row[x][0];
+        out.flow[plane + i] = row[x][1];
       }
     }
   }
 
- private:
   DisFlowOptions options_;
   cv::Ptr<cv::DISOpticalFlow> dis_;
+  // DIS's outputs. Kept apart and between calls: cv::DISOpticalFlow::calc starts from the flow it is handed when that
+  // has the frame's size, so each direction starts from the previous pair's flow of the same direction.
   cv::Mat fwd_, bwd_;
+  FlowField backward_;  ///< scratch: bwd_ planar, sampled at p + f(p)
 };
 
 static_assert(FlowEstimator<DisFlow>);

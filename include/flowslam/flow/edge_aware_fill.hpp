@@ -21,7 +21,7 @@
 FLOWSLAM_BEGIN_NAMESPACE
 
 /// Settings of EdgeAwareFill. The constants come from the literature (Sundaram et al., OpenCV's defaults), the fine
-/// network's grid and FlowGRUNet's b0; none was fitted to an evaluation set.
+/// network's grid and FlowGRUNet's confidence; none was fitted to an evaluation set.
 struct EdgeAwareFillOptions {
   /// Which of the estimator's pixels are kept (and seed the interpolation): those that pass the forward-backward
   /// test below (a second, backward, estimate per pair), or those the estimator itself is confident of.
@@ -41,9 +41,6 @@ struct EdgeAwareFillOptions {
   int seed_step = 8;
   /// Below this many seeds the pair's flow is left as the estimator gave it (nothing to interpolate from).
   int min_seeds = 16;
-  /// Laplace scale of the confidence's consistency factor (px): FlowGRUNet's b0 = 2 / ln(1/0.3), so that the factor
-  /// exp(−|e_axis| / b0) is above 0.3 exactly where the axis' inconsistency is below 2 px.
-  float b0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
 };
 
 /// The flow of `Net` kept where it is forward-backward consistent, and elsewhere the edge-aware interpolation of the
@@ -55,9 +52,10 @@ struct EdgeAwareFillOptions {
 /// along its textured borders, which is what the interpolation computes. Where the estimator is right but its backward
 /// flow is not (our renders at large displacements), the fill makes the flow worse: docs/flow.md has both.
 ///
-/// Confidence: per axis c_net · exp(−|e_axis| / b0), with e the forward-backward inconsistency of the network's flow,
-/// so that the interpolated pixels (inconsistent by construction) rank below the kept ones. Costs a second,
-/// backward, estimate per pair (the frames' features are reused) and the interpolation (35–50 ms of CPU at 640×480).
+/// Confidence: per axis c_net · confidence_of_error(e_axis) = c_net · exp(−|e_axis| / b0) (b0 = 1.661 px, so the
+/// factor is above 0.3 exactly where the axis' inconsistency is below 2 px), with e the forward-backward inconsistency
+/// of the network's flow, so that the interpolated pixels (inconsistent by construction) rank below the kept ones.
+/// Costs a second, backward, estimate per pair (the frames' features are reused) and the interpolation (35–50 ms of CPU at 640×480).
 ///
 /// **Contract.** As `Net`'s; FrameFeatures also keep the 8-bit frame (the interpolation's edges). One thread at a
 /// time (OpenCV's own threading setting applies to the interpolator, which allocates on every call).
@@ -72,9 +70,8 @@ class EdgeAwareFill {
   explicit EdgeAwareFill(std::shared_ptr<Net> net, EdgeAwareFillOptions options = {})
       : net_(std::move(net)), options_(options), epic_(cv::ximgproc::createEdgeAwareInterpolator()) {
     if (!net_) throw Error("EdgeAwareFill: no estimator");
-    if (options_.seed_step < 1 || options_.consistency_relative < 0.0f || options_.consistency_px2 <= 0.0f ||
-        options_.b0 <= 0.0f)
-      throw Error("EdgeAwareFill: seed_step, consistency_px2 and b0 must be positive, consistency_relative ≥ 0");
+    if (options_.seed_step < 1 || options_.consistency_relative < 0.0f || options_.consistency_px2 <= 0.0f)
+      throw Error("EdgeAwareFill: seed_step and consistency_px2 must be positive, consistency_relative ≥ 0");
   }
 
   [[nodiscard]] Net& estimator() noexcept { return *net_; }
@@ -129,8 +126,8 @@ class EdgeAwareFill {
         } else {
           const Vec2f b = backward_.flow_at(q);
           const Vec2f e = f + b;
-          out.confidence[i] *= std::exp(-std::abs(e.x()) / options_.b0);
-          out.confidence[plane + i] *= std::exp(-std::abs(e.y()) / options_.b0);
+          out.confidence[i] *= confidence_of_error(e.x());
+          out.confidence[plane + i] *= confidence_of_error(e.y());
           if (!inside || e.squaredNorm() >= options_.consistency_relative * (f.squaredNorm() + b.squaredNorm()) +
                                                 options_.consistency_px2)
             continue;

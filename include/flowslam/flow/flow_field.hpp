@@ -27,6 +27,14 @@ struct GrayImageView {
   [[nodiscard]] bool empty() const noexcept { return data == nullptr || width <= 0 || height <= 0; }
 };
 
+/// The confidence scale of the project's estimators: b0 = 2 / ln(1/0.3) = 1.661 px, so that c = exp(−b/b0) is 0.3
+/// exactly at b = 2 px (the paper's local-mapping confidence gate; FlowGRUNet's c of its Laplace scale b, and the
+/// forward-backward and oracle confidences of an axis error, `confidence_of_error`).
+inline const float kConfidenceB0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
+
+/// c = exp(−|e| / b0) of an axis error (or Laplace scale) e in px: above 0.3 exactly where |e| < 2 px.
+[[nodiscard]] inline float confidence_of_error(float e) { return std::exp(-std::abs(e) / kConfidenceB0); }
+
 /// Dense optical flow from a frame `from` to a frame `to` at the frames' full resolution.
 ///
 /// Conventions (those of OpenCV, KITTI and tools/training/flowgru.py): integer (x, y) is the centre of pixel (x, y),

@@ -150,8 +150,8 @@ class FlowGRUNet {
   static constexpr float kLogBMin = -3.0f;  ///< flowgru.py LOGB_MIN
   static constexpr float kLogBMax = 5.0f;   ///< flowgru.py LOGB_MAX
   static constexpr float kNormEps = 1e-6f;  ///< flowgru.py NORM_EPS
-  /// b0 = 2 / ln(1/0.3) px: c = 0.3 ⟺ b = 2 px (the paper's local-mapping confidence gate).
-  static inline const float kB0 = static_cast<float>(2.0 / std::log(1.0 / 0.3));
+  /// b0 = 2 / ln(1/0.3) px: c = 0.3 ⟺ b = 2 px (the paper's local-mapping confidence gate; kConfidenceB0).
+  static inline const float kB0 = kConfidenceB0;
 
   /// What `prepare` computes for one frame: matching features and the context split on the 1/(8·ds) grid.
   struct FrameFeatures {

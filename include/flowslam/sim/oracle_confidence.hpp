@@ -9,7 +9,6 @@
 #include "flowslam/core/error.hpp"
 #include "flowslam/flow/flow_estimator.hpp"
 #include "flowslam/flow/flow_field.hpp"
-#include "flowslam/flow/flow_gru.hpp"
 #include "flowslam/sim/oracle_flow.hpp"
 #include "flowslam/version.hpp"
 
@@ -40,7 +39,7 @@ class OracleConfidence {
   };
 
   /// FlowGRUNet's b0 = 2 / ln(1/0.3) px: c > 0.3 ⟺ |e| < 2 px.
-  static inline const float kB0 = FlowGRUNet::kB0;
+  static inline const float kB0 = kConfidenceB0;
   /// FlowAssociation's radius: a flow this close to the truth finds the right keypoint.
   static constexpr float kCorrectPx = 2.0f;
 
@@ -75,8 +74,8 @@ class OracleConfidence {
       const float ex = out.flow[k] - exact_.flow[k];
       const float ey = out.flow[plane + k] - exact_.flow[plane + k];
       if (kind_ == OracleConfidenceKind::laplace) {
-        c[k] = std::exp(-std::abs(ex) / kB0);
-        c[plane + k] = std::exp(-std::abs(ey) / kB0);
+        c[k] = confidence_of_error(ex);
+        c[plane + k] = confidence_of_error(ey);
       } else {
         c[k] = c[plane + k] = ex * ex + ey * ey < kCorrectPx * kCorrectPx ? 1.0f : 0.0f;
       }
