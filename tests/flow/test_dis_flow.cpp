@@ -72,3 +72,24 @@ TEST_CASE("DisFlow recovers a synthetic shift", "[flow][dis]") {
   const cv::Mat small = textured(160, 120);
   CHECK_THROWS_AS(dis.estimate(a, dis.prepare(small)), Error);
 }
+
+TEST_CASE("DisFlow: a pair's flow does not depend on the pairs estimated before it", "[flow][dis]") {
+  // cv::DISOpticalFlow::calc starts from the flow buffer it is handed when that has the frame's size; DisFlow must not
+  // hand it the previous pair's flow. A flat patch, where DIS has nothing to go on, keeps whatever it starts from.
+  cv::Mat im1 = textured(320, 240);
+  im1(cv::Rect(80, 60, 160, 120)).setTo(128);
+  const cv::Mat shift_near = (cv::Mat_<double>(2, 3) << 1, 0, 1.5, 0, 1, 0.5);
+  const cv::Mat shift_far = (cv::Mat_<double>(2, 3) << 1, 0, -12.0, 0, 1, 9.0);
+  cv::Mat near, far;
+  cv::warpAffine(im1, near, shift_near, im1.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  cv::warpAffine(im1, far, shift_far, im1.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  for (const bool fb : {false, true}) {
+    DisFlow fresh(DisFlowOptions{.forward_backward_confidence = fb});
+    const FlowField want = fresh.estimate(fresh.prepare(im1), fresh.prepare(near));
+    DisFlow used(DisFlowOptions{.forward_backward_confidence = fb});
+    (void)used.estimate(used.prepare(im1), used.prepare(far));
+    const FlowField got = used.estimate(used.prepare(im1), used.prepare(near));
+    CHECK(got.flow == want.flow);
+    CHECK(got.confidence == want.confidence);
+  }
+}

@@ -61,12 +61,14 @@ class DisFlow {
   void estimate(const FrameFeatures& from, const FrameFeatures& to, FlowField& out) {
     if (from.gray.size() != to.gray.size() || from.gray.empty())
       throw Error("DisFlow::estimate: frames of different sizes (or empty)");
+    fwd_.release();  // see fwd_: no warm start from the previous pair
     dis_->calc(from.gray, to.gray, fwd_);
     copy_planar(fwd_, out);
     if (!options_.forward_backward_confidence) {
       std::fill(out.confidence.begin(), out.confidence.end(), 1.0f);
       return;
     }
+    bwd_.release();
     dis_->calc(to.gray, from.gray, bwd_);
     copy_planar(bwd_, backward_);
     const std::size_t plane = out.plane();
@@ -98,8 +100,9 @@ class DisFlow {
 
   DisFlowOptions options_;
   cv::Ptr<cv::DISOpticalFlow> dis_;
-  // DIS's outputs. Kept apart and between calls: cv::DISOpticalFlow::calc starts from the flow it is handed when that
-  // has the frame's size, so each direction starts from the previous pair's flow of the same direction.
+  // DIS's outputs, released before each call: cv::DISOpticalFlow::calc starts from the flow it is handed when that has
+  // the frame's size, so a kept buffer would warm-start every pair from the previous pair's flow (which made the
+  // hospital DIS-medium baseline 13.4 / 25.5 / 47.6 / 84.2 px instead of OpenCV's own 14.5 / 29.9 / 60.7 / 109.2).
   cv::Mat fwd_, bwd_;
   FlowField backward_;  ///< scratch: bwd_ planar, sampled at p + f(p)
 };
